@@ -31,6 +31,7 @@ from .identify_pulses import (
     PulseFit,
     find_levels,
     fit_level_robust,
+    history_profile,
     relaxation_is_informative,
     segment_runs,
 )
@@ -102,24 +103,35 @@ def _fit_log(log: HppcLog, settings: FitSettings) -> _LogFits:
     soc = log.soc_pct / 100.0
     args = (log.time_s, log.current_a, log.voltage_v, soc, log.temp_c)
     informative = [relaxation_is_informative(log.voltage_v, lv) for lv in levels]
-    fits: dict[int, LevelFit] = {}
-    for k, lv in enumerate(levels):
-        if informative[k]:
-            fits[k] = fit_level_robust(*args, lv, settings)
-    if not fits:
+    if not any(informative):
         raise IdentificationError(
             f"{log.name}: column voltage_v: no rest before a pulse group shows a relaxation "
             "(tau2 cannot be identified)"
         )
+    fits: dict[int, LevelFit] = {}
+    # 1. levels with a relaxation, the slow branch's history at their own R2 and tau2;
+    # 2. again, with the history following the level above (history_profile)
+    for k, lv in enumerate(levels):
+        if informative[k]:
+            fits[k] = fit_level_robust(*args, lv, settings)
+    for k, lv in enumerate(levels):
+        before = fits.get(k - 1)
+        profile = history_profile(soc, lv, before) if informative[k] and before else None
+        if profile is not None:
+            fits[k] = fit_level_robust(*args, lv, settings, slow_profile=profile)
+    # 3. levels with a flat rest (the first one: the protocol starts from full charge)
+    # hold the slow branch of the nearest level with a relaxation
+    fitted = sorted(fits)
     for k, lv in enumerate(levels):
         if k not in fits:
-            near = min(fits, key=lambda j: abs(j - k))
+            nf = fits[min(fitted, key=lambda j: abs(j - k))]
             fits[k] = fit_level_robust(
-                *args, lv, settings, fits[near].tau2_rest_s, fits[near].tau_split_s
-            )
+                *args, lv, settings, tau2_fixed_s=nf.tau2_rest_s, tau_split_s=nf.tau_split_s,
+                c2_fixed_f=nf.tau2_rest_s / nf.r2_rest_ohm,
+            )  # fmt: skip
             fits[k].problems.append(
-                f"flat rest before the pulses: tau2 taken from the level at SOC "
-                f"{fits[near].soc0:.3f}"
+                f"flat rest before the pulses: tau2 and R2 taken from the level at SOC "
+                f"{nf.soc0:.3f}"
             )
     ambient = round(float(np.median(log.ambient_c)), 1)
     loads = [r for r in runs if r.kind == "load"]
@@ -188,8 +200,8 @@ def identify_cell(
         if not ok:
             raise IdentificationError(f"no usable pulse at {currents[c]:.3g} A")
         for key in RC_NAMES:
-            s_obs = np.array([p.soc_end if key == "r0_ohm" else p.soc for p in ok])
-            t_obs = np.array([p.temp_end_c if key == "r0_ohm" else p.temp_c for p in ok])
+            s_obs = np.array([p.soc_r0 if key == "r0_ohm" else p.soc for p in ok])
+            t_obs = np.array([p.temp_r0_c if key == "r0_ohm" else p.temp_c for p in ok])
             vals = np.array([getattr(p, key) for p in ok])
             try:
                 grid, filled = fit_grid(soc_axis, temps, s_obs, t_obs, vals)

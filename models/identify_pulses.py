@@ -11,12 +11,19 @@ Fit (one `scipy.optimize.least_squares` problem per level, with bounds): the TEC
 level's relaxation and pulses, so the polarisation each pulse inherits from the ones
 before is modelled, not ignored (with 40 s rests and tau2 of minutes it never relaxes):
 
-* R0 of each pulse is fixed from the instantaneous voltage step at its end (current -> 0);
 * each pulse has its own R1 and tau1 (fast branch); the slow branch has one C2 per level
-  and the relaxation's tau2, so R2 = tau2 / C2. With 10 s pulses and tau2 of minutes, R2
-  at the pulse current moves the pulse voltage only at the 1e-5 level (U2 ~ I t / C2):
-  the pulse determines C2, the relaxation tau2, and R2 is the relaxation's (its current
-  dependence is not identifiable from this protocol);
+  and the relaxation's tau2, so R2 = tau2 / C2 (its current dependence is not
+  identifiable from this protocol). The slow branch's voltage entering the relaxation is
+  not a free amplitude: it is what the current since that branch was last at rest (the
+  level above's pulses and the SOC step, a 1C load of ~6 min) left in it, simulated with
+  R2 and tau2 linear in SOC from the level above's to this level's. So R2 is pinned by
+  the long-time response (the relaxation after minutes of load), as a drive needs it. A
+  10 s pulse alone sees only the slow branch's early ramp (U2 ~ I t / C2); in a physics
+  cell that ramp also holds faster diffusion, and R2 = tau2 / C2 from it alone
+  overstated the slow overpotential several-fold (tenfold at some SOC of the DFN cell);
+* R0 of each pulse is the mean of its two instantaneous voltage steps (start and end
+  edge): the start edge sees the rested surface, the end edge the surface after 10 s of
+  current (lower R0 on discharge, higher on charge in a physics cell);
 * the rests share tau1_rest and tau2_rest; the relaxation before the pulses (an hour in
   the protocol) pins tau2 and the rested OCV. The bound between the branches (tau1 <
   split <= tau2) comes from a pre-fit of that relaxation (tau2 >= 3 tau1), since it
@@ -66,10 +73,13 @@ class Run:
 
 @dataclass(frozen=True)
 class Level:
-    """One SOC level: the rest before its pulses (if any) and (pulse, rest after) pairs."""
+    """One SOC level: the rest before its pulses (if any), the load (SOC step) that rest
+    relaxes from (if any), and (pulse, rest after) pairs."""
 
     relax: Run | None
     pulses: tuple[tuple[Run, Run], ...]
+    load: Run | None = None
+    history_start: int = 0  # where the slow branch was last at rest before `load`
 
     @property
     def start(self) -> int:
@@ -102,11 +112,12 @@ class PulseFit:
     index: int  # row of the pulse's first sample in the log (0-based data row)
     current_a: float
     soc: float  # mean SOC over the pulse (RC parameters)
-    soc_end: float  # SOC at the end edge (R0)
+    soc_r0: float  # mean SOC of the two edges (R0)
     temp_c: float  # mean over the pulse (RC parameters)
-    temp_end_c: float  # at the end edge (R0)
-    r0_ohm: float
-    r0_start_ohm: float  # from the step at the pulse start, for comparison
+    temp_r0_c: float  # mean temperature of the two edges (R0)
+    r0_ohm: float  # mean of the two edges
+    r0_start_ohm: float  # from the step at the pulse start (rested surface)
+    r0_end_ohm: float  # from the step at the pulse end (surface after the pulse)
     r1_ohm: float = math.nan
     r2_ohm: float = math.nan
     c1_f: float = math.nan
@@ -132,6 +143,7 @@ class LevelFit:
     ocv0_v: float
     tau1_rest_s: float
     tau2_rest_s: float
+    r2_rest_ohm: float  # tau2_rest / C2
     tau_split_s: float  # the bound between the fast and the slow branch
     u_end_v: tuple[float, float]  # RC voltages at the level's last sample
     end_index: int
@@ -189,6 +201,8 @@ def find_levels(runs: list[Run]) -> tuple[list[Level], list[str]]:
     levels: list[Level] = []
     skipped: list[str] = []
     relax: Run | None = None
+    load: Run | None = None  # the load the current `relax` follows
+    history = 0  # first sample since the slow branch was at rest (before that load)
     group: list[tuple[Run, Run]] = []
     for k, run in enumerate(runs):
         nxt = runs[k + 1] if k + 1 < len(runs) else None
@@ -201,16 +215,19 @@ def find_levels(runs: list[Run]) -> tuple[list[Level], list[str]]:
             if group and group[-1][1] is run:
                 continue
             if group:
-                levels.append(Level(relax, tuple(group)))
+                levels.append(Level(relax, tuple(group), load, history))
                 group = []
+            load = runs[k - 1] if k > 0 and runs[k - 1].kind == "load" else None
             relax = run
-        else:  # load
+        else:  # load: its slow-branch history starts at the pulses before it, if any
+            next_history = group[0][0].start if group else run.start
             if group:
-                levels.append(Level(relax, tuple(group)))
+                levels.append(Level(relax, tuple(group), load, history))
                 group = []
-            relax = None
+            relax = load = None
+            history = next_history
     if group:
-        levels.append(Level(relax, tuple(group)))
+        levels.append(Level(relax, tuple(group), load, history))
     return levels, skipped
 
 
@@ -262,13 +279,18 @@ def fit_level(
     settings: FitSettings,
     tau2_fixed_s: float | None = None,
     tau_split_s: float | None = None,
+    c2_fixed_f: float | None = None,
     exclude: dict[int, tuple[float, float]] | None = None,
+    slow_profile: tuple[NDArray, float, float] | None = None,
 ) -> LevelFit:
     """Fit one level (see the module docstring).
 
-    When the rest before the pulses is flat, `tau2_fixed_s` and `tau_split_s` (from a
-    neighbouring level) hold tau2 and the bound between the branches. `exclude` maps
-    pulses left out of the residual to the (R1, tau1) they are held at.
+    When the rest before the pulses is flat, `tau2_fixed_s`, `c2_fixed_f` and
+    `tau_split_s` (from a neighbouring level) hold the slow branch and the bound between
+    the branches: the pulses' early ramp alone would set C2, see the module docstring. `exclude` maps
+    pulses left out of the residual to the (R1, tau1) they are held at. `slow_profile`
+    (`history_profile`) mixes the level above into the slow branch's history before the
+    relaxation; without it that history has this level's R2 and tau2 throughout.
     """
     exclude = exclude or {}
     s = settings
@@ -319,20 +341,27 @@ def fit_level(
     d_temp = temp_c - temp_c[n0]  # temperature relative to the rested instant
     dt_step = d_temp[idx[:-1]]
     warms = bool(np.any(np.abs(d_temp[np.concatenate([r_fit, idx])]) > 1e-3))
-    # --- R0 from the end edges (current -> 0)
+    # --- R0 from the two instantaneous steps of each pulse. The start edge sees the
+    # rested surface, the end edge the surface after the pulse's current (lower R0 on
+    # discharge, higher on charge in a physics cell); a drive's current changes every few
+    # seconds, so the R0 it sees lies between: the mean of the two edges. Each step's R0
+    # is taken at the SOC and temperature of the step's start, as the TECM does.
     fits: list[PulseFit] = []
     for p, _ in pulses:
-        e, b = p.stop - 1, p.stop
+        a, e, b = p.start, p.stop - 1, p.stop
+        r0_start = float((v[a - 1] - v[a]) / (i[a] - i[a - 1]))
+        r0_end = float((v[b] - v[e]) / (i[e] - i[b]))
         fits.append(
             PulseFit(
                 index=p.start,
                 current_a=p.current_a,
                 soc=float(np.mean(soc[p.start : p.stop])),
-                soc_end=float(soc[e - 1]),  # R0 of the last step is taken at its start
+                soc_r0=float(0.5 * (soc[a - 1] + soc[e - 1])),
                 temp_c=float(np.mean(temp_c[p.start : p.stop])),
-                temp_end_c=float(temp_c[e - 1]),
-                r0_ohm=float((v[b] - v[e]) / (i[e] - i[b])),
-                r0_start_ohm=float((v[p.start - 1] - v[p.start]) / (i[p.start] - i[p.start - 1])),
+                temp_r0_c=float(0.5 * (temp_c[a - 1] + temp_c[e - 1])),
+                r0_ohm=0.5 * (r0_start + r0_end),
+                r0_start_ohm=r0_start,
+                r0_end_ohm=r0_end,
             )
         )
     r0_samples = np.zeros(len(idx))
@@ -340,8 +369,8 @@ def fit_level(
     t_end_samples = np.zeros(len(idx))
     for j, (p, _) in enumerate(pulses):
         r0_samples[p.start - m0 : p.stop - m0] = fits[j].r0_ohm
-        s_end_samples[p.start - m0 : p.stop - m0] = fits[j].soc_end - soc0
-        t_end_samples[p.start - m0 : p.stop - m0] = fits[j].temp_end_c - temp_c[n0]
+        s_end_samples[p.start - m0 : p.stop - m0] = fits[j].soc_r0 - soc0
+        t_end_samples[p.start - m0 : p.stop - m0] = fits[j].temp_r0_c - temp_c[n0]
     s_mid = np.array([f.soc - soc0 for f in fits])
     t_mid = np.array([f.temp_c - temp_c[n0] for f in fits])
 
@@ -362,6 +391,22 @@ def fit_level(
         x0[:5] = [float(a) for a in g]
     if tau2_fixed_s is not None:  # flat rest: the short rests alone cannot pin tau2
         x0[4], lo[4], hi[4] = tau2_fixed_s, tau2_fixed_s, tau2_fixed_s * (1.0 + 1e-9)
+    load = level.load
+    if load is None or load.start == 0 or relax is None or m0 != relax.start:
+        load = None
+    if load is not None:
+        # U2 entering the relaxation is what the current since the slow branch was last at
+        # rest (the previous level's pulses and the SOC step) left in it, not a free
+        # amplitude: otherwise only the pulses' early ramp sets C2, and R2 = tau2 / C2
+        # extrapolates a slow overpotential that the relaxation after the step lacks
+        for seq in (names, x0, lo, hi):
+            del seq[2]
+        l_idx = np.arange(max(level.history_start - 1, 0), relax.start + 1)
+        l_i0, l_i1, l_dt = i[l_idx[:-1]], i[l_idx[1:]], np.diff(t[l_idx])
+        l_w, l_r2, l_tau2 = slow_profile if slow_profile is not None else (0.0, 0.0, 0.0)
+    k_tau2, k_c2 = names.index("tau2r"), names.index("c2")
+    if c2_fixed_f is not None:
+        x0[k_c2], lo[k_c2], hi[k_c2] = c2_fixed_f, c2_fixed_f, c2_fixed_f * (1.0 + 1e-9)
     has_below = bool(np.any(s_rel[idx] < -1e-6))
     has_above = bool(np.any(s_rel[idx] > 1e-6))
     # OCV slopes below/above s0 (V per unit SOC); relative SOC slopes of the rest time
@@ -428,7 +473,13 @@ def fit_level(
         tau2 = t2r * (1.0 + d["beta2"] * s_step) * ft
         r2 = np.where(rest, 0.0, tau2 / d["c2"])
         u1 = rc_scan(d["u10"], i0, i1, r1, tau1, dt)
-        u2 = rc_scan(d["u20"], i0, i1, r2, tau2, dt)
+        if load is None:
+            u20 = d["u20"]
+        else:  # the slow branch charged by the SOC step, from rest
+            r2_h = (1.0 - l_w) * (t2r / d["c2"]) + l_w * l_r2
+            tau2_h = (1.0 - l_w) * t2r + l_w * l_tau2
+            u20 = rc_scan(0.0, l_i0, l_i1, r2_h, tau2_h, l_dt)[-1]
+        u2 = rc_scan(u20, i0, i1, r2, tau2, dt)
         # the TECM evaluates R0 at the SOC of the step's start
         s_r0 = np.concatenate([s_rel[idx[:1]], s_step])
         t_r0 = np.concatenate([d_temp[idx[:1]], dt_step])
@@ -455,6 +506,7 @@ def fit_level(
         ocv0_v=float(d["ocv0"]),
         tau1_rest_s=float(d["tau1r"]),
         tau2_rest_s=float(d["tau2r"]),
+        r2_rest_ohm=float(d["tau2r"] / d["c2"]),
         tau_split_s=float(split),
         u_end_v=(float(u1[-1]), float(u2[-1])),
         end_index=stop - 1,
@@ -465,17 +517,21 @@ def fit_level(
     )
     if sol.status <= 0:
         level_fit.problems.append(f"least squares did not converge ({sol.message})")
-    if tau2_fixed_s is None and d["tau2r"] >= hi_a[4] * (1 - 1e-3):
+    if tau2_fixed_s is None and d["tau2r"] >= hi_a[k_tau2] * (1 - 1e-3):
         level_fit.problems.append(
             f"tau2 at its upper bound ({d['tau2r']:.1f} s): the slow branch stands in for the "
             "OCV slope"
         )
-    elif tau2_fixed_s is None and d["tau2r"] <= lo_a[4] * (1 + 1e-3):
+    elif tau2_fixed_s is None and d["tau2r"] <= lo_a[k_tau2] * (1 + 1e-3):
         level_fit.notes.append(
             f"tau2 at the branch split ({d['tau2r']:.1f} s): the two time constants merge"
         )
-    if _at_bound(d["c2"], lo_a[5], hi_a[5]):
-        level_fit.problems.append(f"C2 at its bound ({d['c2']:.4g} F)")
+    if c2_fixed_f is None and d["c2"] >= hi_a[k_c2] * (1 - 1e-3):
+        level_fit.notes.append(
+            f"C2 at its upper bound ({d['c2']:.4g} F): the slow branch vanishes (R2 ~ 0)"
+        )
+    elif c2_fixed_f is None and d["c2"] <= lo_a[k_c2] * (1 + 1e-3):
+        level_fit.problems.append(f"C2 at its lower bound ({d['c2']:.4g} F)")
     err = v_scan - v[idx]
     for j, (p, r) in enumerate(pulses):
         f = fits[j]
@@ -504,6 +560,24 @@ def fit_level(
         if j in exclude:
             f.problems.append("left out of the level fit after failing in the first pass")
     return level_fit
+
+
+def history_profile(
+    soc: NDArray, level: Level, before: LevelFit
+) -> tuple[NDArray, float, float] | None:
+    """How the slow branch's history before `level`'s relaxation mixes in the level
+    `before` (the one above): per step, a weight w (1 over its pulses, then falling
+    linearly in SOC to 0 at this level over the SOC step), and its R2 and tau2; the step's
+    values are (1 - w) * this level's + w * those. None when there is nothing to mix."""
+    if level.load is None or level.relax is None or before.problems:
+        return None
+    idx = np.arange(max(level.history_start - 1, 0), level.relax.start)
+    span = before.soc0 - soc[level.relax.start]
+    if span <= 1e-9:
+        return None
+    w = np.clip((soc[idx] - soc[level.relax.start]) / span, 0.0, 1.0)
+    w[idx < level.load.start] = 1.0
+    return w, before.r2_rest_ohm, before.tau2_rest_s
 
 
 def fit_level_robust(*args, **kwargs) -> LevelFit:

@@ -39,9 +39,21 @@ def table_cell(base: CellParameters) -> CellParameters:
     return dataclasses.replace(base, current_dependence="table", tables=t, butler_volmer={})
 
 
-# Below the top level: the protocol's first level has no relaxation before its pulses, so
-# its tau2 is borrowed from the next level (see identify.py) and R2 there is looser.
+# The end levels are looser for R2 (and C2 = tau2 / R2), for two reasons of the protocol:
+# the first level has no relaxation before its pulses, so its tau2 is borrowed from the
+# next level (see identify.py); and the slow branch entering the bottom level's
+# relaxation is modelled with R2 linear in SOC over the SOC step into it, while the truth
+# is clamped below its lowest node (SOC 0.1), a kink inside that step.
 BELOW_TOP = 0.95
+
+
+def interior(soc):
+    """The identified SOC levels other than the top and the bottom one."""
+    return soc[(soc < BELOW_TOP) & (soc > soc.min())]
+
+
+def bottom(soc):
+    return soc[soc == soc.min()]
 
 
 def relative_errors(found: CellParameters, truth: CellParameters, r2_at_rest: bool, soc=None):
@@ -69,14 +81,16 @@ def test_round_trip_table_mode(default_cell):
     result = identify_synthetic(truth, (25.0, 35.0), "table")
     soc = result.cell.soc_axis
     err = relative_errors(result.cell, truth, r2_at_rest=False)
-    inner = relative_errors(result.cell, truth, False, soc[soc < BELOW_TOP])
+    inner = relative_errors(result.cell, truth, False, interior(soc))
+    low = relative_errors(result.cell, truth, False, bottom(soc))
     print("all nodes", {k: f"{100 * v:.2f} %" for k, v in err.items()})
-    print("below top", {k: f"{100 * v:.2f} %" for k, v in inner.items()})
+    print("interior", {k: f"{100 * v:.2f} %" for k, v in inner.items()})
     assert result.report["summary"]["pulses_failed"] == 0
     assert result.report["summary"]["min_r_squared"] > 0.9999
     assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["C1"] < 0.10, err
     assert inner["R2"] < 0.02 and inner["C2"] < 0.10, inner
-    assert err["R2"] < 0.12 and err["C2"] < 0.10, err
+    assert low["R2"] < 0.05 and low["C2"] < 0.10, low
+    assert err["R2"] < 0.08 and err["C2"] < 0.10, err
     # rested OCV back exactly, dOCV/dT from the two temperatures
     for s in result.cell.soc_axis:
         for temp in (25.0, 35.0):
@@ -93,12 +107,14 @@ def test_round_trip_butler_volmer_default_set(default_cell):
     # R2 is compared with the truth's R2 at rest (relaxation), see identify_pulses
     soc = found.soc_axis
     err = relative_errors(found, default_cell, r2_at_rest=True)
-    inner = relative_errors(found, default_cell, True, soc[soc < BELOW_TOP])
+    inner = relative_errors(found, default_cell, True, interior(soc))
+    low = relative_errors(found, default_cell, True, bottom(soc))
     print("all nodes", {k: f"{100 * v:.2f} %" for k, v in err.items()})
-    print("below top", {k: f"{100 * v:.2f} %" for k, v in inner.items()})
+    print("interior", {k: f"{100 * v:.2f} %" for k, v in inner.items()})
     assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["C1"] < 0.10, err
     assert inner["R2"] < 0.02 and inner["C2"] < 0.10, inner
-    assert err["R2"] < 0.12 and err["C2"] < 0.10, err
+    assert low["R2"] < 0.05 and low["C2"] < 0.10, low
+    assert err["R2"] < 0.08 and err["C2"] < 0.10, err
     # dOCV/dT from the rested points at the two temperatures
     got, want = found.docv_dt_at_many(soc), default_cell.docv_dt_at_many(soc)
     assert np.allclose(got, want, atol=2e-6), (got, want)
@@ -216,7 +232,9 @@ def test_against_physics_reference(tmp_path, capsys):
     got = json.loads((tmp_path / "v" / "report.json").read_text())["overall"]
     default = json.loads((tmp_path / "d" / "report.json").read_text())["overall"]
     print(capsys.readouterr().out)
-    # measured: MAE 2.0 mV, RMSE 2.4 mV (the literature set: 14 mV MAE)
-    assert got["voltage_mae_v"] < 3e-3 and got["voltage_rmse_v"] < 4e-3
+    # the issue's targets; measured: MAE 1.7 mV, RMSE 2.0 mV, max 5.2 mV (the literature
+    # set: 14 mV MAE). With the slow branch set by the pulses alone it was 2.2 / 2.8 mV.
+    assert got["voltage_mae_v"] <= 2e-3 and got["voltage_rmse_v"] <= 3e-3
+    assert got["voltage_max_abs_v"] <= 15e-3
     assert got["voltage_mae_v"] < 0.5 * default["voltage_mae_v"]
     assert got["temp_max_abs_k"] < max(0.3, 0.05 * got["temp_rise_k"])

@@ -182,7 +182,7 @@ def _surface_plot(plt, cell: CellParameters, pulses, key: str, path: Path) -> No
             ]  # fmt: skip
             ok = [p for p in obs if p["status"] == "ok"]
             bad = [p for p in obs if p["status"] != "ok"]
-            s_key = "soc_end" if key == "r0_ohm" else "soc"
+            s_key = "soc_r0" if key == "r0_ohm" else "soc"
             ax.plot([p[s_key] * 100 for p in ok], [p[key] * scale for p in ok], ".",
                     color=colors[b], ms=5)  # fmt: skip
             if bad:
