@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .arrhenius_nodes import with_arrhenius_nodes
 from .cell_params import RC_NAMES, CellParameters
 from .identify_grid import fit_butler_volmer, fit_grid
 from .identify_ocv import fill_points, ocv_table, pseudo_ocv, rested_table, sweep_ocv
@@ -324,6 +325,12 @@ def identify_cell(
     meta = dict(metadata or {})
     meta.setdefault("identification", report["summary"])
     cell = make_cell(ocv_axis, ocv_temps, np.round(ocv_v, 6), np.round(docv, 9), meta)
+    cell = with_arrhenius_nodes(cell)
+    report["grid"]["temp_c_written"] = cell.temp_axis_c.tolist()
+    report["grid"]["temp_nodes"] = (
+        "tested temperatures, and between them nodes on the Arrhenius curve (ln R linear in "
+        "1/T) through each pair of neighbours, so the TECM's linear interpolation follows it"
+    )
     return Identification(cell, report)
 
 

@@ -57,9 +57,11 @@ def bottom(soc):
 
 
 def relative_errors(found: CellParameters, truth: CellParameters, r2_at_rest: bool, soc=None):
-    """Max |relative error| per parameter over the identified grid (SOC x T x |I|)."""
+    """Max |relative error| per parameter over the identified grid (SOC x tested T x |I|;
+    the nodes between the tested temperatures follow Arrhenius, see arrhenius_nodes)."""
     soc = found.soc_axis if soc is None else soc
-    s, t, i = np.meshgrid(soc, found.temp_axis_c, found.current_axis_a, indexing="ij")
+    temps = found.metadata["identification"]["temperatures_c"]
+    s, t, i = np.meshgrid(soc, temps, found.current_axis_a, indexing="ij")
     s, t, i = s.ravel(), t.ravel(), i.ravel()
     got, _ = found.rc_at_many(s, t, i)
     want, _ = truth.rc_at_many(s, t, i)
