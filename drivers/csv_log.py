@@ -9,6 +9,7 @@ allows to be empty (e.g. an unmapped CAN input).
 from __future__ import annotations
 
 import csv
+import gzip
 import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -39,12 +40,14 @@ class LogFormatError(ValueError):
 def read_csv_rows(path: str | Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """Header (stripped names) and the non-empty data rows with their row numbers.
 
-    Row numbers count the header as row 1, as a spreadsheet shows them. Unreadable, binary
-    or empty files and rows with the wrong number of fields -> `LogFormatError`.
+    Row numbers count the header as row 1, as a spreadsheet shows them. A name ending in
+    .gz is read through gzip (long test logs compress ~10x). Unreadable, binary or empty
+    files and rows with the wrong number of fields -> `LogFormatError`.
     """
     path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
     try:
-        with path.open(newline="") as f:
+        with opener(path, "rt", newline="") as f:
             reader = csv.reader(f)
             header = next(reader, None)
             if not header:
@@ -59,6 +62,8 @@ def read_csv_rows(path: str | Path) -> tuple[list[str], list[tuple[int, list[str
                         f"{path}: row {rowno} has {len(row)} fields, header has {len(header)}"
                     )
                 rows.append((rowno, row))
+    except (gzip.BadGzipFile, EOFError):
+        raise LogFormatError(f"{path}: not a gzip file, or a truncated one") from None
     except OSError as exc:
         raise LogFormatError(f"{path}: cannot read ({exc.strerror})") from None
     except UnicodeDecodeError:

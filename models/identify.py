@@ -201,9 +201,13 @@ def identify_cell(
         if not ok:
             raise IdentificationError(f"no usable pulse at {currents[c]:.3g} A")
         for key in RC_NAMES:
-            s_obs = np.array([p.soc_r0 if key == "r0_ohm" else p.soc for p in ok])
-            t_obs = np.array([p.temp_r0_c if key == "r0_ohm" else p.temp_c for p in ok])
-            vals = np.array([getattr(p, key) for p in ok])
+            # where the slow branch vanished (R2 ~ 0), its C2 (~ the bound) is meaningless:
+            # that node's C2 comes from its neighbours, or R2 x C2 interpolated between it
+            # and them would give a slow branch of hours
+            use = [p for p in ok if not (key == "c2_f" and p.slow_branch_vanished)]
+            s_obs = np.array([p.soc_r0 if key == "r0_ohm" else p.soc for p in use])
+            t_obs = np.array([p.temp_r0_c if key == "r0_ohm" else p.temp_c for p in use])
+            vals = np.array([getattr(p, key) for p in use])
             try:
                 grid, filled = fit_grid(soc_axis, temps, s_obs, t_obs, vals)
             except ValueError as exc:

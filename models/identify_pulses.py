@@ -54,6 +54,7 @@ from scipy.optimize import least_squares
 from .tecm import affine_scan
 
 REST_FRACTION = 0.01  # |I| below this fraction of the largest |I| is a rest
+VANISHED_R2_FRACTION = 0.01  # R2 below this fraction of R0: the slow branch is absent
 
 
 class IdentificationError(ValueError):
@@ -126,6 +127,7 @@ class PulseFit:
     tau2_s: float = math.nan
     rmse_v: float = math.nan
     r_squared: float = math.nan
+    slow_branch_vanished: bool = False  # R2 negligible (< 1 % of R0): C2 meaningless
     problems: list[str] = field(default_factory=list)  # why the pulse failed
     notes: list[str] = field(default_factory=list)  # active constraints, not failures
 
@@ -526,9 +528,13 @@ def fit_level(
         level_fit.notes.append(
             f"tau2 at the branch split ({d['tau2r']:.1f} s): the two time constants merge"
         )
-    if c2_fixed_f is None and d["c2"] >= hi_a[k_c2] * (1 - 1e-3):
+    r2_rest = d["tau2r"] / d["c2"]
+    r0_level = float(np.mean([f.r0_ohm for f in fits]))
+    vanished = c2_fixed_f is None and r2_rest < VANISHED_R2_FRACTION * r0_level
+    if vanished:
         level_fit.notes.append(
-            f"C2 at its upper bound ({d['c2']:.4g} F): the slow branch vanishes (R2 ~ 0)"
+            f"R2 {r2_rest * 1e6:.3g} uOhm is below {VANISHED_R2_FRACTION:.0%} of R0: the slow "
+            "branch vanishes here, its C2 is meaningless"
         )
     elif c2_fixed_f is None and d["c2"] <= lo_a[k_c2] * (1 + 1e-3):
         level_fit.problems.append(f"C2 at its lower bound ({d['c2']:.4g} F)")
@@ -539,6 +545,7 @@ def fit_level(
         tau2 = d["tau2r"] * (1.0 + d["beta2"] * s_mid[j]) * (1.0 + d["alpha"] * t_mid[j])
         f.r1_ohm, f.tau1_s, f.c1_f = float(r1), float(tau1), float(tau1 / r1)
         f.c2_f, f.tau2_s, f.r2_ohm = float(d["c2"]), float(tau2), float(tau2 / d["c2"])
+        f.slow_branch_vanished = vanished
         a, b = p.start - m0 + 1, r.stop - m0  # the pulse (after its first sample) and its rest
         e = err[a:b]
         vv = v[idx[a:b]]

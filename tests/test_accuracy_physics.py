@@ -1,0 +1,49 @@
+"""Issue 4's "against physics" check on a committed subset of the accuracy bench's data.
+
+Identify from the PyBaMM DFN reference HPPC at 15/25/35/45 C (chamber, hA 3 W/K; the
+bench's files, gzipped), then run the TECM on reference drives it was not fitted on: the
+aggressive bus route on a 160S5P pack (cells -2.6C..+4.7C) at 15 C insulated and 25 C
+cooled, and the NEDC at 15 C. Targets per drive: cell voltage MAE <= 2 mV, RMSE <= 3 mV,
+max <= 15 mV; temperature max error <= max(0.3 K, 5 % of the rise). The whole bench
+(`bench/bench_accuracy.py`, eight drives) is in the README.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from packtherm.service.cli import main
+
+DATA = Path(__file__).parent / "data" / "reference" / "accuracy"
+AMBIENTS_C = (15, 25, 35, 45)
+DRIVES = (  # file, pack, cooling hA per cell (W/K)
+    ("ref_bus-160s5p-15c-insulated.csv.gz", "160S5P", 0.0),
+    ("ref_bus-160s5p-25c-cooled.csv.gz", "160S5P", 1.0),
+    ("ref_nedc-15c.csv.gz", "160S20P", 0.0),
+)
+
+
+@pytest.fixture(scope="module")
+def identified(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("accuracy") / "cell.yaml"
+    hppc = [str(DATA / f"hppc_{a}c.csv.gz") for a in AMBIENTS_C]
+    assert main(["identify", *hppc, "--out", str(out)]) == 0
+    return out
+
+
+@pytest.mark.parametrize(("drive", "pack", "cooling"), DRIVES, ids=[d[0][4:-7] for d in DRIVES])
+def test_identified_tecm_meets_the_targets_on_physics_drives(
+    identified, tmp_path, drive, pack, cooling
+):
+    out = tmp_path / "v"
+    args = ["validate", str(DATA / drive), "--cell", str(identified), "--pack", pack]
+    assert main([*args, "--cooling", str(cooling), "--out", str(out)]) == 0
+    got = json.loads((out / "report.json").read_text())["files"][0]
+    print({k: v for k, v in got.items() if k.endswith(("_v", "_k"))})
+    assert got["voltage_mae_v"] <= 2e-3
+    assert got["voltage_rmse_v"] <= 3e-3
+    assert got["voltage_max_abs_v"] <= 15e-3
+    assert got["temp_max_abs_k"] <= max(0.3, 0.05 * got["temp_rise_k"])
