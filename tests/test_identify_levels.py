@@ -1,0 +1,54 @@
+"""Level segmentation of an HPPC log and the slow-branch history each relaxation inherits."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from packtherm.models.hppc_protocol import HppcProtocol, sample_schedule
+from packtherm.models.identify_pulses import LevelFit, find_levels, history_profile, segment_runs
+
+PROTOCOL = HppcProtocol(soc_levels=(1.0, 0.9, 0.8))
+
+
+def _levels():
+    t, i, _ = sample_schedule(PROTOCOL.segments(20.0))
+    return t, i, *find_levels(segment_runs(t, i))
+
+
+def test_each_relaxation_knows_its_load_and_where_the_slow_branch_was_at_rest():
+    _, i, levels, skipped = _levels()
+    assert len(levels) == 3 and not skipped
+    first, second, third = levels
+    assert first.load is None  # the protocol starts from a rested full charge
+    for level, above in ((second, first), (third, second)):
+        assert level.load is not None and level.load.current_a > 0  # the 1C SOC step
+        assert level.load.stop == level.relax.start
+        # the history starts at the first pulse of the level above, not at the log start
+        assert level.history_start == above.pulses[0][0].start
+        assert np.all(i[level.load.start : level.load.stop] == level.load.current_a)
+
+
+def _fit(soc0: float, r2: float, tau2: float, problems=()) -> LevelFit:
+    return LevelFit(
+        soc0=soc0, temp_c=25.0, ocv0_v=3.3, tau1_rest_s=5.0, tau2_rest_s=tau2, r2_rest_ohm=r2,
+        tau_split_s=30.0, u_end_v=(0.0, 0.0), end_index=0, rmse_v=0.0, pulses=[],
+        problems=list(problems),
+    )  # fmt: skip
+
+
+def test_history_weight_is_one_over_the_pulses_above_and_falls_linearly_in_soc():
+    t, i, levels, _ = _levels()
+    level = levels[1]
+    soc = 1.0 - np.concatenate([[0.0], np.cumsum(0.5 * (i[1:] + i[:-1]) * np.diff(t))]) / 72000
+    w, r2, tau2 = history_profile(soc, level, _fit(1.0, 2e-3, 400.0))
+    assert (r2, tau2) == (2e-3, 400.0)
+    idx = np.arange(level.history_start - 1, level.relax.start)
+    assert np.all(w[idx < level.load.start] == 1.0)
+    on_load = w[idx >= level.load.start]
+    assert np.all(np.diff(on_load) <= 1e-12) and 0.0 <= on_load[-1] < 0.01
+    rested = soc[level.relax.start]
+    expect = np.clip((soc[idx[idx >= level.load.start]] - rested) / (1.0 - rested), 0, 1)
+    assert np.allclose(on_load, expect)
+    # nothing to mix: a level above that failed, or a level without a load
+    assert history_profile(soc, level, _fit(1.0, 2e-3, 400.0, ["bad"])) is None
+    assert history_profile(soc, levels[0], _fit(1.0, 2e-3, 400.0)) is None
