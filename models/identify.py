@@ -400,6 +400,7 @@ def _report(
             "ocv_v": f.ocv0_v,
             "tau1_rest_s": f.tau1_rest_s,
             "tau2_rest_s": f.tau2_rest_s,
+            "r2_rest_ohm": f.r2_rest_ohm,
             "rmse_v": f.rmse_v,
             "ocv_slope_below_v": f.k_below_v,
             "ocv_slope_above_v": f.k_above_v,

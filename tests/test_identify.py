@@ -217,6 +217,10 @@ def test_cli_writes_cell_report_and_plots(tmp_path, capsys, default_cell):
     assert "packtherm identify" in cell.metadata["provenance"]["command"]
     for name in ("report.json", "r0_vs_soc.png", "r2_vs_soc.png", "c2_vs_soc.png", "ocv.png"):
         assert (tmp_path / "rep" / name).stat().st_size > 1000
+    # every level reports its slow branch; the first (flat rest) says where it came from
+    levels = json.loads((tmp_path / "rep" / "report.json").read_text())["levels"]
+    assert all(lv["r2_rest_ohm"] > 0 and lv["tau2_rest_s"] > 0 for lv in levels)
+    assert "tau2 and R2 taken from the level" in levels[0]["problems"][0]
 
 
 REFERENCE = Path(__file__).parent / "data" / "reference"
