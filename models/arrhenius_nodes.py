@@ -18,8 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .cell_params import CellParameters
+from .tecm import KELVIN
 
-KELVIN = 273.15
 DEFAULT_STEP_K = 2.5
 
 
@@ -43,9 +43,8 @@ def arrhenius_interp(
     f = (inv_d - inv_t[k]) / (inv_t[k + 1] - inv_t[k])
     lo, hi = v[..., k], v[..., k + 1]
     positive = (lo > 0) & (hi > 0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        log_mix = np.exp(np.log(np.where(positive, lo, 1.0)) * (1 - f)
-                         + np.log(np.where(positive, hi, 1.0)) * f)  # fmt: skip
+    log_lo, log_hi = np.log(np.where(positive, lo, 1.0)), np.log(np.where(positive, hi, 1.0))
+    log_mix = np.exp(log_lo * (1 - f) + log_hi * f)
     f_lin = (dense_c - temps_c[k]) / (temps_c[k + 1] - temps_c[k])
     out = np.where(positive, log_mix, lo * (1 - f_lin) + hi * f_lin)
     return np.moveaxis(out, -1, axis)

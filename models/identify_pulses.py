@@ -86,6 +86,12 @@ class Level:
     def start(self) -> int:
         return self.relax.start if self.relax else self.pulses[0][0].start
 
+    def history_samples(self) -> NDArray[np.int64]:
+        """Samples from the one before `history_start` to the relaxation's first: their
+        steps carry the slow branch from rest into the relaxation (needs `relax`)."""
+        assert self.relax is not None
+        return np.arange(max(self.history_start - 1, 0), self.relax.start + 1)
+
     @property
     def stop(self) -> int:
         return self.pulses[-1][1].stop
@@ -289,8 +295,9 @@ def fit_level(
 
     When the rest before the pulses is flat, `tau2_fixed_s`, `c2_fixed_f` and
     `tau_split_s` (from a neighbouring level) hold the slow branch and the bound between
-    the branches: the pulses' early ramp alone would set C2, see the module docstring. `exclude` maps
-    pulses left out of the residual to the (R1, tau1) they are held at. `slow_profile`
+    the branches: the pulses' early ramp alone would set C2, see the module docstring.
+    `exclude` maps pulses left out of the residual to the (R1, tau1) they are held at.
+    `slow_profile`
     (`history_profile`) mixes the level above into the slow branch's history before the
     relaxation; without it that history has this level's R2 and tau2 throughout.
     """
@@ -403,7 +410,7 @@ def fit_level(
         # extrapolates a slow overpotential that the relaxation after the step lacks
         for seq in (names, x0, lo, hi):
             del seq[2]
-        l_idx = np.arange(max(level.history_start - 1, 0), relax.start + 1)
+        l_idx = level.history_samples()
         l_i0, l_i1, l_dt = i[l_idx[:-1]], i[l_idx[1:]], np.diff(t[l_idx])
         l_w, l_r2, l_tau2 = slow_profile if slow_profile is not None else (0.0, 0.0, 0.0)
     k_tau2, k_c2 = names.index("tau2r"), names.index("c2")
@@ -578,7 +585,7 @@ def history_profile(
     values are (1 - w) * this level's + w * those. None when there is nothing to mix."""
     if level.load is None or level.relax is None or before.problems:
         return None
-    idx = np.arange(max(level.history_start - 1, 0), level.relax.start)
+    idx = level.history_samples()[:-1]  # the first sample of each step
     span = before.soc0 - soc[level.relax.start]
     if span <= 1e-9:
         return None
