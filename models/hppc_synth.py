@@ -30,7 +30,7 @@ def synthesize_hppc(
     """
     protocol = protocol or HppcProtocol()
     return synthesize_log(
-        cell, protocol.segments(cell.capacity_ah), ambient_c, protocol.soc_levels[0],
+        cell, protocol.segments(cell.capacity_ah), ambient_c, protocol.start_soc,
         cooling_w_per_k, dt_s,
     )  # fmt: skip
 

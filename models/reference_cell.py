@@ -361,14 +361,17 @@ def run_hppc(
 ) -> ReferenceRun:
     """The shared HPPC protocol (models/hppc_protocol.py) on the physics cell.
 
-    From a rested full charge (SOC 1 = OCV 3.65 V) at the ambient temperature, sampled at
-    1 s with every current step kept sharp (two samples 1 ms apart, both stop points).
+    From a rested cell at the protocol's start SOC (just below full charge, SOC 1 = OCV
+    3.65 V) at the ambient temperature, sampled at 1 s with every current step kept sharp
+    (two samples 1 ms apart, both stop points).
     """
     from .hppc_protocol import HppcProtocol, sample_schedule
 
     proto = HppcProtocol() if protocol is None else protocol
     time_s, current_a, _ = sample_schedule(proto.segments(CAPACITY_AH))
-    return run_profile(time_s, current_a, ambient_c, cooling_w_per_k, 1.0, None, kind)
+    return run_profile(
+        time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind
+    )
 
 
 def run_ocv_test(
