@@ -413,6 +413,8 @@ def fit_level(
         l_idx = level.history_samples()
         l_i0, l_i1, l_dt = i[l_idx[:-1]], i[l_idx[1:]], np.diff(t[l_idx])
         l_w, l_r2, l_tau2 = slow_profile if slow_profile is not None else (0.0, 0.0, 0.0)
+        l_dtemp = d_temp[l_idx[:-1]]  # the cell warms over the SOC step
+        warms = warms or bool(np.any(np.abs(l_dtemp) > 1e-3))
     k_tau2, k_c2 = names.index("tau2r"), names.index("c2")
     if c2_fixed_f is not None:
         x0[k_c2], lo[k_c2], hi[k_c2] = c2_fixed_f, c2_fixed_f, c2_fixed_f * (1.0 + 1e-9)
@@ -427,7 +429,8 @@ def fit_level(
         (moves, "beta2", 50.0),
         (moves, "gamma", 50.0),
         (warms, "theta", 0.1),  # OCV temperature coefficient (V/K)
-        (warms, "alpha", 0.5),  # relative temperature slope of R1, R2 and the taus (1/K)
+        (warms, "alpha", 0.5),  # relative temperature slope of R1 and tau1 (1/K)
+        (warms, "alpha2", 0.5),  # of R2 and tau2 (1/K): its own, diffusion is not kinetics
         (warms, "alpha0", 0.5),  # relative temperature slope of R0 (1/K)
     ):
         if present:
@@ -455,7 +458,8 @@ def fit_level(
 
     def unpack(x):
         d = dict.fromkeys(
-            ("k_below", "k_above", "beta1", "beta2", "gamma", "theta", "alpha", "alpha0"), 0.0
+            ("k_below", "k_above", "beta1", "beta2", "gamma", "theta", "alpha", "alpha2", "alpha0"),
+            0.0,
         )
         d.update(zip(names, x[:n_fixed], strict=True))
         return d, x[n_fixed:].reshape(n_p, 2)
@@ -479,14 +483,15 @@ def fit_level(
         r1 = np.where(
             rest, 0.0, pp[c, 0] * _linear(d["gamma"], s_step, s_mid[c]) * ft / (1.0 + al * t_mid[c])
         )
-        tau2 = t2r * (1.0 + d["beta2"] * s_step) * ft
+        tau2 = t2r * (1.0 + d["beta2"] * s_step) * (1.0 + d["alpha2"] * dt_step)
         r2 = np.where(rest, 0.0, tau2 / d["c2"])
         u1 = rc_scan(d["u10"], i0, i1, r1, tau1, dt)
         if load is None:
             u20 = d["u20"]
         else:  # the slow branch charged by the SOC step, from rest
-            r2_h = (1.0 - l_w) * (t2r / d["c2"]) + l_w * l_r2
-            tau2_h = (1.0 - l_w) * t2r + l_w * l_tau2
+            l_ft = 1.0 + d["alpha2"] * l_dtemp
+            r2_h = ((1.0 - l_w) * (t2r / d["c2"]) + l_w * l_r2) * l_ft
+            tau2_h = ((1.0 - l_w) * t2r + l_w * l_tau2) * l_ft
             u20 = rc_scan(0.0, l_i0, l_i1, r2_h, tau2_h, l_dt)[-1]
         u2 = rc_scan(u20, i0, i1, r2, tau2, dt)
         # the TECM evaluates R0 at the SOC of the step's start
@@ -549,7 +554,7 @@ def fit_level(
     for j, (p, r) in enumerate(pulses):
         f = fits[j]
         r1, tau1 = pp[j]
-        tau2 = d["tau2r"] * (1.0 + d["beta2"] * s_mid[j]) * (1.0 + d["alpha"] * t_mid[j])
+        tau2 = d["tau2r"] * (1.0 + d["beta2"] * s_mid[j]) * (1.0 + d["alpha2"] * t_mid[j])
         f.r1_ohm, f.tau1_s, f.c1_f = float(r1), float(tau1), float(tau1 / r1)
         f.c2_f, f.tau2_s, f.r2_ohm = float(d["c2"]), float(tau2), float(tau2 / d["c2"])
         f.slow_branch_vanished = vanished
