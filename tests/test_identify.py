@@ -12,6 +12,7 @@ import pytest
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import write_hppc_log
 from packtherm.models.cell_params import CellParameters, load_cell_parameters
+from packtherm.models.hppc_protocol import HppcProtocol
 from packtherm.models.hppc_synth import synthesize_hppc
 from packtherm.models.identify import HppcLog, IdentificationError, identify_cell
 from packtherm.service.cli import main
@@ -39,23 +40,6 @@ def table_cell(base: CellParameters) -> CellParameters:
     return dataclasses.replace(base, current_dependence="table", tables=t, butler_volmer={})
 
 
-# The end levels are looser for R2 (and C2 = tau2 / R2), for two reasons of the protocol:
-# the first level has no relaxation before its pulses, so its tau2 is borrowed from the
-# next level (see identify.py); and the slow branch entering the bottom level's
-# relaxation is modelled with R2 linear in SOC over the SOC step into it, while the truth
-# is clamped below its lowest node (SOC 0.1), a kink inside that step.
-BELOW_TOP = 0.95
-
-
-def interior(soc):
-    """The identified SOC levels other than the top and the bottom one."""
-    return soc[(soc < BELOW_TOP) & (soc > soc.min())]
-
-
-def bottom(soc):
-    return soc[soc == soc.min()]
-
-
 def relative_errors(found: CellParameters, truth: CellParameters, r2_at_rest: bool, soc=None):
     """Max |relative error| per parameter over the identified grid (SOC x tested T x |I|;
     the nodes between the tested temperatures follow Arrhenius, see arrhenius_nodes)."""
@@ -81,18 +65,13 @@ def identify_synthetic(truth: CellParameters, temps, mode: str, cooling=THERMOST
 def test_round_trip_table_mode(default_cell):
     truth = table_cell(default_cell)
     result = identify_synthetic(truth, (25.0, 35.0), "table")
-    soc = result.cell.soc_axis
     err = relative_errors(result.cell, truth, r2_at_rest=False)
-    inner = relative_errors(result.cell, truth, False, interior(soc))
-    low = relative_errors(result.cell, truth, False, bottom(soc))
     print("all nodes", {k: f"{100 * v:.2f} %" for k, v in err.items()})
-    print("interior", {k: f"{100 * v:.2f} %" for k, v in inner.items()})
     assert result.report["summary"]["pulses_failed"] == 0
     assert result.report["summary"]["min_r_squared"] > 0.9999
-    assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["C1"] < 0.10, err
-    assert inner["R2"] < 0.02 and inner["C2"] < 0.10, inner
-    assert low["R2"] < 0.05 and low["C2"] < 0.10, low
-    assert err["R2"] < 0.08 and err["C2"] < 0.10, err
+    assert np.allclose(result.cell.soc_axis, np.arange(1, 11) / 10)  # the protocol's levels
+    assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["R2"] < 0.02, err
+    assert err["C1"] < 0.10 and err["C2"] < 0.10, err
     # rested OCV back exactly, dOCV/dT from the two temperatures
     for s in result.cell.soc_axis:
         for temp in (25.0, 35.0):
@@ -109,14 +88,9 @@ def test_round_trip_butler_volmer_default_set(default_cell):
     # R2 is compared with the truth's R2 at rest (relaxation), see identify_pulses
     soc = found.soc_axis
     err = relative_errors(found, default_cell, r2_at_rest=True)
-    inner = relative_errors(found, default_cell, True, interior(soc))
-    low = relative_errors(found, default_cell, True, bottom(soc))
     print("all nodes", {k: f"{100 * v:.2f} %" for k, v in err.items()})
-    print("interior", {k: f"{100 * v:.2f} %" for k, v in inner.items()})
-    assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["C1"] < 0.10, err
-    assert inner["R2"] < 0.02 and inner["C2"] < 0.10, inner
-    assert low["R2"] < 0.05 and low["C2"] < 0.10, low
-    assert err["R2"] < 0.08 and err["C2"] < 0.10, err
+    assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["R2"] < 0.02, err
+    assert err["C1"] < 0.10 and err["C2"] < 0.10, err
     # dOCV/dT from the rested points at the two temperatures
     got, want = found.docv_dt_at_many(soc), default_cell.docv_dt_at_many(soc)
     assert np.allclose(got, want, atol=2e-6), (got, want)
@@ -135,11 +109,11 @@ def test_round_trip_butler_volmer_default_set(default_cell):
 
 def test_failed_pulse_is_reported_and_filled(default_cell):
     data = synthesize_hppc(default_cell, 25.0, None, THERMOSTAT_W_PER_K)
-    # corrupt both 3C pulses of the level at SOC 0.58: a 20 mV oscillation no 2-RC model
+    # corrupt both 3C pulses of the level at SOC 0.6: a 20 mV oscillation no 2-RC model
     # can follow, so the 60 A node there has no usable pulse left
     soc, cur = data["soc_pct"], data["current_a"]
     for sign in (1.0, -1.0):
-        k = np.nonzero((np.abs(cur - sign * 60.0) < 1e-9) & (soc < 60) & (soc > 55))[0]
+        k = np.nonzero((np.abs(cur - sign * 60.0) < 1e-9) & (soc < 61) & (soc > 55))[0]
         data["voltage_v"][k[1] : k[-1]] += 0.02 * np.sin(np.arange(k[-1] - k[1]))
     result = identify_cell([HppcLog.from_table("bad.csv", data)], default_cell)
     failed = [p for p in result.report["pulses"] if p["status"] != "ok"]
@@ -147,9 +121,9 @@ def test_failed_pulse_is_reported_and_filled(default_cell):
     assert {(p["current_a"], round(p["soc"], 1)) for p in failed} >= {(60.0, 0.6), (-60.0, 0.6)}
     assert result.report["summary"]["pulses_failed"] == len(failed)
     filled = result.report["filled_nodes"]
-    assert any(n["current_a"] == 60.0 and abs(n["soc"] - 0.582) < 0.01 for n in filled)
-    r1 = result.cell.rc_at(0.582, 25.0, 60.0)[0][1]  # interpolated between its neighbours
-    assert abs(r1 / default_cell.rc_at(0.582, 25.0, 60.0)[0][1] - 1) < 0.05
+    assert any(n["current_a"] == 60.0 and abs(n["soc"] - 0.6) < 0.01 for n in filled)
+    r1 = result.cell.rc_at(0.6, 25.0, 60.0)[0][1]  # interpolated between its neighbours
+    assert abs(r1 / default_cell.rc_at(0.6, 25.0, 60.0)[0][1] - 1) < 0.05
 
 
 # ------------------------------------------------------------------ bad data via the CLI
@@ -217,10 +191,22 @@ def test_cli_writes_cell_report_and_plots(tmp_path, capsys, default_cell):
     assert "packtherm identify" in cell.metadata["provenance"]["command"]
     for name in ("report.json", "r0_vs_soc.png", "r2_vs_soc.png", "c2_vs_soc.png", "ocv.png"):
         assert (tmp_path / "rep" / name).stat().st_size > 1000
-    # every level reports its slow branch; the first (flat rest) says where it came from
+    # every level reports its slow branch, each from its own relaxation
     levels = json.loads((tmp_path / "rep" / "report.json").read_text())["levels"]
     assert all(lv["r2_rest_ohm"] > 0 and lv["tau2_rest_s"] > 0 for lv in levels)
-    assert "tau2 and R2 taken from the level" in levels[0]["problems"][0]
+    assert not any(lv["problems"] for lv in levels)
+
+
+def test_log_without_end_of_charge_borrows_the_top_slow_branch(default_cell):
+    # a lab log that opens with the rested full cell: nothing relaxes before the first
+    # pulses, so SOC 1.0 takes its slow branch from the level below, and says so
+    proto = HppcProtocol(soc_levels=(1.0, 0.9, 0.8), top_charge_soc=0.0)
+    data = synthesize_hppc(default_cell, 25.0, proto, THERMOSTAT_W_PER_K)
+    levels = identify_cell([HppcLog.from_table("h", data)], default_cell).report["levels"]
+    assert [round(lv["soc"], 3) for lv in levels] == [1.0, 0.9, 0.8]
+    assert "tau2 and R2 taken from the level at SOC 0.900" in levels[0]["problems"][0]
+    assert levels[0]["tau2_rest_s"] == pytest.approx(levels[1]["tau2_rest_s"], rel=1e-6)
+    assert not levels[1]["problems"] and not levels[2]["problems"]
 
 
 REFERENCE = Path(__file__).parent / "data" / "reference"
