@@ -120,8 +120,9 @@ def _fit_log(log: HppcLog, settings: FitSettings) -> _LogFits:
         profile = history_profile(soc, lv, before) if informative[k] and before else None
         if profile is not None:
             fits[k] = fit_level_robust(*args, lv, settings, slow_profile=profile)
-    # 3. levels with a flat rest (the first one: the protocol starts from full charge)
-    # hold the slow branch of the nearest level with a relaxation
+    # 3. levels with a flat rest (the first one, in a log that opens with the rested full
+    # cell rather than the end of its charge) hold the slow branch of the nearest level
+    # with a relaxation
     fitted = sorted(fits)
     for k, lv in enumerate(levels):
         if k not in fits:

@@ -31,7 +31,8 @@ before is modelled, not ignored (with 40 s rests and tau2 of minutes it never re
   branch cannot stand in for the OCV slope;
 * within the level, OCV = OCV0 + k- (s - s0)- + k+ (s - s0)+ + theta (T - T0), and the
   parameters follow common relative slopes in SOC (gamma for R0/R1, beta1/beta2 for the
-  time constants) and temperature (alpha0 for R0, alpha for the RC branch), measured from
+  time constants) and temperature (alpha0 for R0, alpha for the fast branch, alpha2 for
+  the slow one, also over its history: the cell warms during the SOC step), measured from
   each pulse's own SOC and temperature: the SOC falls by up to 2 % over a level's pulses
   and the cell warms, and unmodelled, those drifts leak into C2.
 

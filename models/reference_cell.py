@@ -369,9 +369,7 @@ def run_hppc(
 
     proto = HppcProtocol() if protocol is None else protocol
     time_s, current_a, _ = sample_schedule(proto.segments(CAPACITY_AH))
-    return run_profile(
-        time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind
-    )
+    return run_profile(time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind)
 
 
 def run_ocv_test(

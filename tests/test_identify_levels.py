@@ -10,8 +10,8 @@ from packtherm.models.identify_pulses import LevelFit, find_levels, history_prof
 PROTOCOL = HppcProtocol(soc_levels=(1.0, 0.9, 0.8))
 
 
-def _levels():
-    t, i, _ = sample_schedule(PROTOCOL.segments(20.0))
+def _levels(protocol: HppcProtocol = PROTOCOL):
+    t, i, _ = sample_schedule(protocol.segments(20.0))
     return t, i, *find_levels(segment_runs(t, i))
 
 
@@ -19,7 +19,10 @@ def test_each_relaxation_knows_its_load_and_where_the_slow_branch_was_at_rest():
     _, i, levels, skipped = _levels()
     assert len(levels) == 3 and not skipped
     first, second, third = levels
-    assert first.load is None  # the protocol starts from a rested full charge
+    # the logged end of the full charge (C/10), after the log's opening rest
+    assert first.load is not None and first.load.current_a == -0.1 * 20.0
+    assert first.load.start > 0 and first.history_start == first.load.start
+    assert first.load.stop == first.relax.start
     for level, above in ((second, first), (third, second)):
         assert level.load is not None and level.load.current_a > 0  # the 1C SOC step
         assert level.load.stop == level.relax.start
@@ -39,7 +42,10 @@ def _fit(soc0: float, r2: float, tau2: float, problems=()) -> LevelFit:
 def test_history_weight_is_one_over_the_pulses_above_and_falls_linearly_in_soc():
     t, i, levels, _ = _levels()
     level = levels[1]
-    soc = 1.0 - np.concatenate([[0.0], np.cumsum(0.5 * (i[1:] + i[:-1]) * np.diff(t))]) / 72000
+    soc = (
+        PROTOCOL.start_soc
+        - np.concatenate([[0.0], np.cumsum(0.5 * (i[1:] + i[:-1]) * np.diff(t))]) / 72000
+    )
     w, r2, tau2 = history_profile(soc, level, _fit(1.0, 2e-3, 400.0))
     assert (r2, tau2) == (2e-3, 400.0)
     idx = np.arange(level.history_start - 1, level.relax.start)
@@ -51,4 +57,6 @@ def test_history_weight_is_one_over_the_pulses_above_and_falls_linearly_in_soc()
     assert np.allclose(on_load, expect)
     # nothing to mix: a level above that failed, or a level without a load
     assert history_profile(soc, level, _fit(1.0, 2e-3, 400.0, ["bad"])) is None
-    assert history_profile(soc, levels[0], _fit(1.0, 2e-3, 400.0)) is None
+    t, i, bare, _ = _levels(HppcProtocol(soc_levels=(1.0, 0.9), top_charge_soc=0.0))
+    assert bare[0].load is None  # a log that opens with the rested full cell
+    assert history_profile(np.ones_like(t), bare[0], _fit(1.0, 2e-3, 400.0)) is None
