@@ -110,14 +110,29 @@ def _fit_log(log: HppcLog, settings: FitSettings) -> _LogFits:
             "(tau2 cannot be identified)"
         )
     fits: dict[int, LevelFit] = {}
+    why_held: dict[int, str] = {}
     # 1. levels with a relaxation, the slow branch's history at their own R2 and tau2;
-    # 2. again, with the history following the level above (history_profile)
+    # a relaxation whose slow branch fits none of the pulses after it does not describe
+    # them (the end of charge of a physics LFP cell: its overvoltage at full charge
+    # is many times the discharge one), so that level is held like a flat rest (3.)
     for k, lv in enumerate(levels):
         if informative[k]:
-            fits[k] = fit_level_robust(*args, lv, settings)
+            fit = fit_level_robust(*args, lv, settings)
+            if all(p.problems for p in fit.pulses):
+                why_held[k] = "the relaxation before the pulses fits none of them"
+            else:
+                fits[k] = fit
+        else:
+            why_held[k] = "flat rest before the pulses"
+    if not fits:
+        raise IdentificationError(
+            f"{log.name}: column voltage_v: no relaxation before a pulse group describes "
+            "its pulses (tau2 cannot be identified)"
+        )
+    # 2. again, with the history following the level above (history_profile)
     for k, lv in enumerate(levels):
         before = fits.get(k - 1)
-        profile = history_profile(soc, lv, before) if informative[k] and before else None
+        profile = history_profile(soc, lv, before) if k in fits and before else None
         if profile is not None:
             fits[k] = fit_level_robust(*args, lv, settings, slow_profile=profile)
     # 3. levels with a flat rest (the first one, in a log that opens with the rested full
@@ -125,15 +140,14 @@ def _fit_log(log: HppcLog, settings: FitSettings) -> _LogFits:
     # with a relaxation
     fitted = sorted(fits)
     for k, lv in enumerate(levels):
-        if k not in fits:
+        if k in why_held:
             nf = fits[min(fitted, key=lambda j: abs(j - k))]
             fits[k] = fit_level_robust(
                 *args, lv, settings, tau2_fixed_s=nf.tau2_rest_s, tau_split_s=nf.tau_split_s,
-                c2_fixed_f=nf.tau2_rest_s / nf.r2_rest_ohm,
+                c2_fixed_f=nf.tau2_rest_s / nf.r2_rest_ohm, tie_history=False,
             )  # fmt: skip
             fits[k].problems.append(
-                f"flat rest before the pulses: tau2 and R2 taken from the level at SOC "
-                f"{nf.soc0:.3f}"
+                f"{why_held[k]}: tau2 and R2 taken from the level at SOC {nf.soc0:.3f}"
             )
     ambient = round(float(np.median(log.ambient_c)), 1)
     loads = [r for r in runs if r.kind == "load"]

@@ -291,6 +291,7 @@ def fit_level(
     c2_fixed_f: float | None = None,
     exclude: dict[int, tuple[float, float]] | None = None,
     slow_profile: tuple[NDArray, float, float] | None = None,
+    tie_history: bool = True,
 ) -> LevelFit:
     """Fit one level (see the module docstring).
 
@@ -301,6 +302,8 @@ def fit_level(
     `slow_profile`
     (`history_profile`) mixes the level above into the slow branch's history before the
     relaxation; without it that history has this level's R2 and tau2 throughout.
+    `tie_history=False` leaves the slow branch's voltage entering the relaxation free (a
+    relaxation that does not describe the pulses, see identify._fit_log).
     """
     exclude = exclude or {}
     s = settings
@@ -402,7 +405,7 @@ def fit_level(
     if tau2_fixed_s is not None:  # flat rest: the short rests alone cannot pin tau2
         x0[4], lo[4], hi[4] = tau2_fixed_s, tau2_fixed_s, tau2_fixed_s * (1.0 + 1e-9)
     load = level.load
-    if load is None or load.start == 0 or relax is None or m0 != relax.start:
+    if not tie_history or load is None or load.start == 0 or relax is None or m0 != relax.start:
         load = None
     if load is not None:
         # U2 entering the relaxation is what the current since the slow branch was last at
