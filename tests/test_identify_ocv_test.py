@@ -54,9 +54,12 @@ def test_identify_uses_the_ocv_test(cell, hppc_25c, ocv_test_25c):
     rep = found.report["ocv"]["ocv_tests"]["25.0"]
     assert rep["file"] == "ocv_25c.csv" and rep["vs_rested_points"] >= 8
     assert abs(rep["vs_rested_mean_v"]) < 1e-3 and rep["vs_rested_max_abs_v"] < 2e-3
-    # the rested points alone (no OCV test) cannot follow the curve between them as well
+    # without the OCV test the SOC-step fill sets the OCV between the rested points; on
+    # TECM-made data it is exact too (the overpotential it removes is the TECM's own), so
+    # the test's gain shows only on the physics cell (bench/bench_accuracy.py --ocv-test)
     plain = identify_cell([hppc], cell).cell.ocv_at_many(soc, np.full_like(soc, 25.0))
-    assert np.max(np.abs(plain - want)) > np.max(np.abs(got - want))
+    assert np.max(np.abs(plain - want)) < 1e-3
+    assert np.max(np.abs(got - plain)) > 1e-6  # the sweep, not the fill, set this OCV
 
 
 def _cli_error(tmp_path, capsys, table, name="bad.csv") -> str:

@@ -17,6 +17,7 @@ pybamm = pytest.importorskip("pybamm", reason="the 'reference' extra (PyBaMM) is
 
 from packtherm.drivers.csv_log import read_drive_log, read_hppc_log, write_drive_log  # noqa: E402
 from packtherm.models import reference_cell as rc  # noqa: E402
+from packtherm.models.hppc_protocol import HppcProtocol  # noqa: E402
 from packtherm.service.cli import main  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "reference"
@@ -125,15 +126,21 @@ def test_sanity_numbers_fall_in_plausible_bands():
 def test_committed_hppc_file_is_consistent():
     log = read_hppc_log(DATA / "hppc_25c.csv")
     t, i = log["time_s"], log["current_a"]
-    assert log["soc_pct"][0] == pytest.approx(100.0)
+    proto = HppcProtocol()
+    start = 100.0 * proto.start_soc  # before the logged end of the full charge
+    assert log["soc_pct"][0] == pytest.approx(start)
     assert np.all(log["ambient_c"] == 25.0)
     counted = (
-        100.0
+        start
         - 100.0 * np.concatenate([[0], np.cumsum(0.5 * (i[1:] + i[:-1]) * np.diff(t))]) / 3600 / 20
     )
     np.testing.assert_allclose(log["soc_pct"], counted, atol=2e-3)
-    assert log["voltage_v"][0] == pytest.approx(rc.VOLTAGE_MAX_V, abs=1e-4)
-    assert sorted(set(np.round(np.abs(i[i != 0]), 6))) == [10.0, 20.0, 40.0, 60.0]
+    # rested at full charge after the charge's hour of rest: the OCV of SOC 1
+    charge_s = 3600.0 * proto.top_charge_soc / proto.top_charge_c_rate
+    rested = np.searchsorted(t, proto.start_rest_s + charge_s + proto.initial_rest_s - 1.0)
+    assert log["soc_pct"][rested] == pytest.approx(100.0, abs=1e-3)
+    assert log["voltage_v"][rested] == pytest.approx(rc.VOLTAGE_MAX_V, abs=1e-4)
+    assert sorted(set(np.round(np.abs(i[i != 0]), 6))) == [2.0, 10.0, 20.0, 40.0, 60.0]
     size = sum(p.stat().st_size for p in DATA.iterdir())
     assert size < 5e6
 

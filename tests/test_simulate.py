@@ -112,7 +112,9 @@ def _drive(driver: str, charging_s: float = 0.0, soc: float = 0.9):
 
 
 def test_aggressive_heats_faster_than_gentle():
-    gentle, aggressive = _drive("gentle"), _drive("aggressive")
+    # from SOC 0.6: near 0.9 this LFP cell's discharge is endothermic (dOCV/dT +0.1 mV/K,
+    # as the physics reference's), and a gentle drive below 1C cools the cell slightly
+    gentle, aggressive = _drive("gentle", soc=0.6), _drive("aggressive", soc=0.6)
     assert gentle.distance_km == pytest.approx(aggressive.distance_km, abs=0.01)  # same route
     rise = {k: r.table["temp_c"][-1] - 25.0 for k, r in (("g", gentle), ("a", aggressive))}
     assert rise["a"] > 1.2 * rise["g"] > 0
