@@ -30,8 +30,22 @@ DRIVES = (  # file, pack, cooling hA per cell (W/K)
 def identified(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("accuracy") / "cell.yaml"
     hppc = [str(DATA / f"hppc_{a}c.csv.gz") for a in AMBIENTS_C]
-    assert main(["identify", *hppc, "--out", str(out)]) == 0
+    assert main(["identify", *hppc, "--out", str(out), "--report", str(out.parent)]) == 0
     return out
+
+
+def test_the_physics_cells_end_of_charge_relaxation_is_held(identified):
+    # the DFN overshoots at the end of charge (3.76 V at 15 C); that relaxation's slow
+    # branch fits none of SOC 1.0's discharge pulses, so the level borrows SOC 0.9's
+    levels = json.loads((identified.parent / "report.json").read_text())["levels"]
+    top = [lv for lv in levels if lv["soc"] > 0.99]
+    assert len(top) == len(AMBIENTS_C)
+    for lv in top:
+        assert lv["problems"] == [
+            "the relaxation before the pulses fits none of them: tau2 and R2 taken from the "
+            "level at SOC 0.900"
+        ]
+    assert not any(lv["problems"] for lv in levels if lv["soc"] < 0.99)
 
 
 @pytest.mark.parametrize(("drive", "pack", "cooling"), DRIVES, ids=[d[0][4:-7] for d in DRIVES])
