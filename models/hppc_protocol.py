@@ -65,27 +65,24 @@ class HppcProtocol:
             segs.append(Segment(duration, -rate * one_c, "charge", top, rate))
         segs.append(Segment(self.initial_rest_s, 0.0, "rest", top))
         for n, level in enumerate(self.soc_levels):
+            pulses = []
             for rate in self.c_rates:
-                segs.append(Segment(self.pulse_s, rate * one_c, "pulse_discharge", level, rate))
-                segs.append(Segment(self.pulse_rest_s, 0.0, "rest", level))
+                pulses.append(Segment(self.pulse_s, rate * one_c, "pulse_discharge", level, rate))
+                pulses.append(Segment(self.pulse_rest_s, 0.0, "rest", level))
                 if level < 1.0:
-                    segs.append(Segment(self.pulse_s, -rate * one_c, "pulse_charge", level, rate))
-                    segs.append(Segment(self.pulse_rest_s, 0.0, "rest", level))
+                    pulses.append(Segment(self.pulse_s, -rate * one_c, "pulse_charge", level, rate))
+                    pulses.append(Segment(self.pulse_rest_s, 0.0, "rest", level))
+            segs += pulses
             if n + 1 < len(self.soc_levels):
-                # to the next nominal level, counting the charge the pulses removed
-                # (the discharge-only pulses at SOC 1.0), as a lab counts amp-hours
-                step_soc = level - self.soc_levels[n + 1] - self._pulse_soc(level)
+                # to the next nominal level, counting the charge the pulses removed (the
+                # discharge-only pulses at SOC 1.0), as a lab counts amp-hours
+                pulse_soc = sum(p.current_a * p.duration_s for p in pulses) / (3600.0 * one_c)
+                step_soc = level - self.soc_levels[n + 1] - pulse_soc
                 duration = step_soc * 3600.0 / self.soc_step_c_rate
                 current = self.soc_step_c_rate * one_c
                 segs.append(Segment(duration, current, "soc_step", level, self.soc_step_c_rate))
                 segs.append(Segment(self.relax_s, 0.0, "rest", self.soc_levels[n + 1]))
         return segs
-
-    def _pulse_soc(self, level: float) -> float:
-        """Net SOC the pulses at `level` remove (their charge pulses return the rest)."""
-        if level < 1.0:
-            return 0.0
-        return sum(self.c_rates) * self.pulse_s / 3600.0
 
 
 def segment_edges_s(segments: list[Segment]) -> NDArray[np.float64]:
