@@ -17,7 +17,7 @@ pybamm = pytest.importorskip("pybamm", reason="the 'reference' extra (PyBaMM) is
 
 from packtherm.drivers.csv_log import read_drive_log, read_hppc_log, write_drive_log  # noqa: E402
 from packtherm.models import reference_cell as rc  # noqa: E402
-from packtherm.models.hppc_protocol import HppcProtocol  # noqa: E402
+from packtherm.models.hppc_protocol import HppcProtocol, segment_edges_s  # noqa: E402
 from packtherm.service.cli import main  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "reference"
@@ -136,8 +136,9 @@ def test_committed_hppc_file_is_consistent():
     )
     np.testing.assert_allclose(log["soc_pct"], counted, atol=2e-3)
     # rested at full charge after the charge's hour of rest: the OCV of SOC 1
-    charge_s = 3600.0 * proto.top_charge_soc / proto.top_charge_c_rate
-    rested = np.searchsorted(t, proto.start_rest_s + charge_s + proto.initial_rest_s - 1.0)
+    segs = proto.segments(20.0)
+    first_pulse = next(k for k, seg in enumerate(segs) if seg.kind == "pulse_discharge")
+    rested = np.searchsorted(t, segment_edges_s(segs)[first_pulse] - 1.0)
     assert log["soc_pct"][rested] == pytest.approx(100.0, abs=1e-3)
     assert log["voltage_v"][rested] == pytest.approx(rc.VOLTAGE_MAX_V, abs=1e-4)
     assert sorted(set(np.round(np.abs(i[i != 0]), 6))) == [2.0, 10.0, 20.0, 40.0, 60.0]
