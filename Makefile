@@ -12,7 +12,7 @@ $(STAMP): pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" bash deploy/demo.sh
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" bash tools/demo.sh
 
 test: $(STAMP)
 	$(VENV)/bin/python -m pytest -q
@@ -21,7 +21,7 @@ bench: $(STAMP)
 	for b in bench/bench_*.py; do $(VENV)/bin/python $$b || exit 1; done
 
 vm-deps:
-	bash deploy/vcan-vm/install-deps.sh
+	bash tools/vcan-vm/install-deps.sh
 
 clean:
 	rm -rf $(VENV) out

@@ -126,13 +126,13 @@ def main() -> int:
         d["name"] = "lfp-20ah"
         d["sources"] = {
             "capacity_ah, tables, butler_volmer, ocv": "identified by packtherm identify from "
-            "reference HPPC tests of the physics cell (packtherm.models.reference_cell: PyBaMM "
+            "reference HPPC tests of the physics cell (packtherm.models.reference.dfn: PyBaMM "
             "DFN, Prada et al. 2013 J. Electrochem. Soc. 160 A616 LFP/graphite scaled to 20 Ah, "
             "Arrhenius and entropic terms as cited there)",
             "mass_kg, specific_heat_j_per_kgk, voltage_min_v, voltage_max_v, nominal_voltage_v": (
                 "paper Table 1 (20 Ah LiFePO4 cell, 654 g, 1060 J/kg/K, 2.50-3.65 V)"
             ),
-            "previous set": "a representative literature set, deploy/cells/make_lfp_20ah.py",
+            "previous set": "a representative literature set, tools/make_lfp_20ah.py",
         }
         d["provenance"] = {
             "command": "python bench/bench_accuracy.py --install-cell"
@@ -145,7 +145,7 @@ def main() -> int:
             "validation": f"bench/results/{variant}.json",
         }
         target = ROOT / "deploy" / "cells" / "lfp-20ah.yaml"
-        from packtherm.models.cell_params import CellParameters, save_cell_parameters
+        from packtherm.models.cell.params import CellParameters, save_cell_parameters
 
         save_cell_parameters(CellParameters.from_dict(d, origin=str(cell)), target)
         print(f"installed {target}")

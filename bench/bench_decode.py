@@ -19,14 +19,14 @@ Frames are the bundled DBC's traffic for a synthetic drive (tests/can_synth.py: 
   (BusABC.recv), so there filters save nothing.
 
 `--socketcan vcan0` instead measures the kernel filter on a real SocketCAN bus (inside
-the vcan VM: `deploy/vcan-vm/vcanvm.py`, the host kernel has no CAN): can-utils
+the vcan VM: `tools/vcan-vm/vcanvm.py`, the host kernel has no CAN): can-utils
 `canplayer` puts the busy mix on the bus at `--bus-rate` frames/s (4000 is a saturated
 500 kbit/s bus) and packtherm's socketcan source reads it, with and without
 `can_filters`; `frames_per_s` there is bus frames per second of the reader's CPU time.
 Writes bench/results/decode_socketcan.json (numbers under software emulation: compare
 the two cases, not the absolute values). As root, from the repository:
 
-    python3 deploy/vcan-vm/vcanvm.py --writable-dir /tmp/out -- .venv/bin/python \\
+    python3 tools/vcan-vm/vcanvm.py --writable-dir /tmp/out -- .venv/bin/python \\
         bench/bench_decode.py --seconds 60 --socketcan vcan0 --repeats 3 \\
         --out /tmp/out/decode_socketcan.json
 """

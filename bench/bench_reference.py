@@ -20,11 +20,11 @@ from pathlib import Path
 import numpy as np
 
 HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tests" / "data" / "reference"))
+sys.path.insert(0, str(HERE.parent / "tools"))
 
-from make_data import synthetic_drive  # noqa: E402
+from make_test_reference_data import synthetic_drive  # noqa: E402
 
-from packtherm.models import reference_cell as rc  # noqa: E402
+from packtherm.models.reference import dfn as rc  # noqa: E402
 
 
 def _timed(fn, repeat: int):

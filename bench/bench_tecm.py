@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from packtherm.deploy import bundled
-from packtherm.models.cell_params import load_cell_parameters
-from packtherm.models.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))
@@ -100,7 +100,7 @@ def main() -> int:
     try:
         from cell_factory import constant_cell
 
-        from packtherm.models.thevenin_reference import build_thevenin, solve_thevenin
+        from packtherm.models.reference.thevenin import build_thevenin, solve_thevenin
 
         const = constant_cell()
         const_model = Tecm(const, PackLayout(1, 1), cooling_w_per_k=0.3)

@@ -8,12 +8,12 @@ import sys
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 
-from packtherm.models.cell_params import CellParameterError
+from packtherm.models.cell.params import CellParameterError
 
 from .errors import UserError
 
 # Subcommand modules under packtherm.service.commands, each with register(subparsers).
-COMMANDS = ("cell", "drivers", "simulate", "decode", "replay", "reference", "identify", "validate")
+COMMANDS = ("cell", "styles", "simulate", "decode", "replay", "reference", "identify", "validate")
 
 
 def package_version() -> str:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from packtherm.models.cell_params import CellParameters
+from packtherm.models.cell.params import CellParameters
 
 SOC = np.array([0.0, 0.5, 1.0])
 TEMP_C = np.array([0.0, 25.0, 60.0])

@@ -5,8 +5,12 @@ from __future__ import annotations
 import numpy as np
 
 from packtherm.deploy import bundled
-from packtherm.models.arrhenius_nodes import arrhenius_interp, dense_axis, with_arrhenius_nodes
-from packtherm.models.cell_params import load_cell_parameters
+from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.identification.arrhenius_nodes import (
+    arrhenius_interp,
+    dense_axis,
+    with_arrhenius_nodes,
+)
 
 GAS_CONSTANT = 8.314462618
 

@@ -11,7 +11,7 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
-from packtherm.models.cell_params import (
+from packtherm.models.cell.params import (
     CellParameterError,
     load_cell_parameters,
     save_cell_parameters,

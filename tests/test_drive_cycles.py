@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from packtherm.models.drive_cycles import DISTRICTS, bus_route, drive_statistics, nedc
+from packtherm.models.drive.cycles import DISTRICTS, bus_route, drive_statistics, nedc
 
 
 def _km(time_s, speed_kmh):

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from packtherm.models.driving_style import (
+from packtherm.models.style.features import (
     BUS,
     CAR,
     FEATURE_NAMES,

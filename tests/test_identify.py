@@ -11,10 +11,10 @@ import pytest
 
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import write_hppc_log
-from packtherm.models.cell_params import CellParameters, load_cell_parameters
-from packtherm.models.hppc_protocol import HppcProtocol
-from packtherm.models.hppc_synth import synthesize_hppc
-from packtherm.models.identify import HppcLog, IdentificationError, identify_cell
+from packtherm.models.cell.params import CellParameters, load_cell_parameters
+from packtherm.models.identification.identify import HppcLog, IdentificationError, identify_cell
+from packtherm.models.protocols.hppc import HppcProtocol
+from packtherm.models.protocols.synth import synthesize_hppc
 from packtherm.service.cli import main
 
 THERMOSTAT_W_PER_K = 1e5  # holds the cell at the chamber temperature

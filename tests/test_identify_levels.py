@@ -4,8 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from packtherm.models.hppc_protocol import HppcProtocol, sample_schedule
-from packtherm.models.identify_pulses import LevelFit, find_levels, history_profile, segment_runs
+from packtherm.models.identification.level_fit import (
+    LevelFit,
+    find_levels,
+    history_profile,
+    segment_runs,
+)
+from packtherm.models.protocols.hppc import HppcProtocol, sample_schedule
 
 PROTOCOL = HppcProtocol(soc_levels=(1.0, 0.9, 0.8))
 

@@ -8,8 +8,8 @@ import pytest
 from factor_analyzer.factor_analyzer import calculate_bartlett_sphericity, calculate_kmo
 
 from packtherm.deploy import bundled
-from packtherm.models.driving_style import FEATURE_NAMES
-from packtherm.models.pca import PcaError, bartlett_sphericity, kmo, principal_components
+from packtherm.models.style.features import FEATURE_NAMES
+from packtherm.models.style.pca import PcaError, bartlett_sphericity, kmo, principal_components
 
 NAMES = tuple(f"x{j}" for j in range(7))
 

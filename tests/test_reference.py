@@ -1,7 +1,7 @@
 """The physics reference cell (PyBaMM DFN) and `packtherm reference`.
 
 Conservation laws and plausibility bands, on short profiles and the committed small data
-set under tests/data/reference/ (regenerate with tests/data/reference/make_data.py).
+set under tests/data/reference/ (regenerate with tools/make_test_reference_data.py).
 """
 
 from __future__ import annotations
@@ -16,8 +16,8 @@ import pytest
 pybamm = pytest.importorskip("pybamm", reason="the 'reference' extra (PyBaMM) is not installed")
 
 from packtherm.drivers.csv_log import read_drive_log, read_hppc_log, write_drive_log  # noqa: E402
-from packtherm.models import reference_cell as rc  # noqa: E402
-from packtherm.models.hppc_protocol import HppcProtocol, segment_edges_s  # noqa: E402
+from packtherm.models.protocols.hppc import HppcProtocol, segment_edges_s  # noqa: E402
+from packtherm.models.reference import dfn as rc  # noqa: E402
 from packtherm.service.cli import main  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "reference"
@@ -219,7 +219,7 @@ def test_bad_ambient_gives_one_line(tmp_path, capsys):
 def test_models_and_cli_import_without_pybamm():
     code = (
         "import sys; sys.modules['pybamm'] = None\n"
-        "import packtherm.models.reference_cell, packtherm.service.cli\n"
+        "import packtherm.models.reference.dfn, packtherm.service.cli\n"
         "packtherm.service.cli.build_parser()\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

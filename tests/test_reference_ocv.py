@@ -8,8 +8,8 @@ import pytest
 pytest.importorskip("pybamm", reason="the 'reference' extra (PyBaMM) is not installed")
 
 from packtherm.drivers.csv_log import read_hppc_log
-from packtherm.models import reference_cell as rc
-from packtherm.models.identify_ocv import sweep_ocv
+from packtherm.models.identification.ocv import sweep_ocv
+from packtherm.models.reference import dfn as rc
 from packtherm.service.cli import main
 
 

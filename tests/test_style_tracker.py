@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from packtherm.models.driving_style import CAR, aggressive_mask, style_of, window_style
-from packtherm.models.style_tracker import StyleTracker
+from packtherm.models.style.features import CAR, aggressive_mask, style_of, window_style
+from packtherm.models.style.tracker import StyleTracker
 
 
 def _accel(n, seed=5):

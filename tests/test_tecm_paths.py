@@ -11,11 +11,11 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from packtherm.deploy import bundled
-from packtherm.models.cell_params import load_cell_parameters
-from packtherm.models.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
 
 DEFAULT_CELL = load_cell_parameters(bundled("cells/lfp-20ah.yaml"))
-# the literature set, smooth with the paper's trends (deploy/cells/make_lfp_20ah.py)
+# the literature set, smooth with the paper's trends (tools/make_lfp_20ah.py)
 REPRESENTATIVE = load_cell_parameters(bundled("cells/lfp-20ah-representative.yaml"))
 
 

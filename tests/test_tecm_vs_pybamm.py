@@ -1,7 +1,7 @@
 """TECM against an independent implementation: PyBaMM's Thevenin 2-RC model (IDAKLU DAE).
 
 The mapping between the two (heat of the RC branches, jig as ambient, signs) is explained
-in packtherm.models.thevenin_reference. Needs the `reference` extra (pybamm).
+in packtherm.models.reference.thevenin. Needs the `reference` extra (pybamm).
 """
 
 from __future__ import annotations
@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 from cell_factory import constant_cell, dynamic_profile
 
-from packtherm.models.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
 
 pybamm = pytest.importorskip("pybamm", reason="PyBaMM not installed (pip install '.[reference]')")
 
-from packtherm.models.thevenin_reference import build_thevenin, solve_thevenin  # noqa: E402
+from packtherm.models.reference.thevenin import build_thevenin, solve_thevenin  # noqa: E402
 
 R0, R1, C1, R2, C2 = 2e-3, 1e-3, 10_000.0, 1.5e-3, 200_000.0
 OCV_AT_0, OCV_SLOPE = 3.0, 0.4

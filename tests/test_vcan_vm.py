@@ -1,4 +1,4 @@
-"""Real kernel SocketCAN in a QEMU VM (deploy/vcan-vm): can-utils and python-can on vcan0.
+"""Real kernel SocketCAN in a QEMU VM (tools/vcan-vm): can-utils and python-can on vcan0.
 
 Python start-up in the guest is 20-30x slower than on the host, so the CAN checks share
 one boot and one guest process: (a) cansend -> candump, (b) canplayer replays a candump

@@ -8,11 +8,11 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
-from packtherm.models.cell_params import load_cell_parameters
-from packtherm.models.drive_sim import run_drive
-from packtherm.models.driver import PROFILES
-from packtherm.models.tecm import PackLayout, Tecm
-from packtherm.models.vehicle import (
+from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.cell.tecm import PackLayout, Tecm
+from packtherm.models.drive.driver import PROFILES
+from packtherm.models.drive.simulation import run_drive
+from packtherm.models.drive.vehicle import (
     VehicleParameterError,
     load_vehicle,
     pack_current_a,

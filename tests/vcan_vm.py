@@ -1,6 +1,6 @@
 """Pytest helper for tests that need a real kernel SocketCAN stack (vcan0 in a QEMU VM).
 
-The runner lives in deploy/vcan-vm/vcanvm.py, which is a script directory rather than a
+The runner lives in tools/vcan-vm/vcanvm.py, which is a script directory rather than a
 Python package, so it is imported by path. Use the `vcan_vm` fixture: it gives the runner
 module (call `vcan_vm.run_in_vm(...)`) and skips, printing the reason, only when QEMU or
 a kernel with the vcan module is not installed. Set PACKTHERM_REQUIRE_VCAN_VM=1 (CI does)
@@ -18,7 +18,7 @@ from types import ModuleType
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-RUNNER_PATH = REPO_ROOT / "deploy" / "vcan-vm" / "vcanvm.py"
+RUNNER_PATH = REPO_ROOT / "tools" / "vcan-vm" / "vcanvm.py"
 
 
 def load_runner() -> ModuleType:
@@ -42,7 +42,7 @@ def vcan_vm() -> ModuleType:
         message = f"real SocketCAN VM unavailable: {reason}"
         if os.environ.get("PACKTHERM_REQUIRE_VCAN_VM") == "1":
             pytest.fail(
-                f"{message} (PACKTHERM_REQUIRE_VCAN_VM=1; run deploy/vcan-vm/install-deps.sh)"
+                f"{message} (PACKTHERM_REQUIRE_VCAN_VM=1; run tools/vcan-vm/install-deps.sh)"
             )
         pytest.skip(message)
     return runner

@@ -217,6 +217,6 @@ sources:
   docv_dt_v_per_k: -0.02 to -0.40 mV/K, within the range measured on LFP/graphite cells (Forgez et al.
     2010, J. Power Sources 195 2961; Viswanathan et al. 2010, J. Power Sources 195 3720)
 provenance:
-  command: python deploy/cells/make_lfp_20ah.py
+  command: python tools/make_lfp_20ah.py
   date: '2026-12-12'
   data: none (literature forms above)

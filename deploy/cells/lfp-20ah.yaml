@@ -647,4 +647,4 @@ sources:
     Soc. 160 A616 LFP/graphite scaled to 20 Ah, Arrhenius and entropic terms as cited there)'
   mass_kg, specific_heat_j_per_kgk, voltage_min_v, voltage_max_v, nominal_voltage_v: paper Table 1 (20
     Ah LiFePO4 cell, 654 g, 1060 J/kg/K, 2.50-3.65 V)
-  previous set: a representative literature set, deploy/cells/make_lfp_20ah.py
+  previous set: a representative literature set, tools/make_lfp_20ah.py

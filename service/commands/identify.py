@@ -21,13 +21,18 @@ import numpy as np
 
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import LogFormatError, read_hppc_log
-from packtherm.models.cell_params import (
+from packtherm.models.cell.params import (
     RC_NAMES,
     CellParameters,
     load_cell_parameters,
     save_cell_parameters,
 )
-from packtherm.models.identify import HppcLog, Identification, IdentificationError, identify_cell
+from packtherm.models.identification.identify import (
+    HppcLog,
+    Identification,
+    IdentificationError,
+    identify_cell,
+)
 
 from ..errors import UserError
 

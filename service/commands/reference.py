@@ -28,10 +28,10 @@ from packtherm.drivers.csv_log import (
     write_drive_log,
     write_hppc_log,
 )
-from packtherm.models import reference_cell as rc
-from packtherm.models.hppc_protocol import HppcProtocol
-from packtherm.models.ocv_protocol import OcvTestProtocol
-from packtherm.models.tecm import PackLayout
+from packtherm.models.cell.tecm import PackLayout
+from packtherm.models.protocols.hppc import HppcProtocol
+from packtherm.models.protocols.ocv_test import OcvTestProtocol
+from packtherm.models.reference import dfn as rc
 
 from ..errors import UserError
 

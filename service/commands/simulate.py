@@ -11,11 +11,11 @@ from tqdm import tqdm
 from packtherm.deploy import bundled
 from packtherm.drivers.can_log import write_can_log
 from packtherm.drivers.csv_log import write_drive_log
-from packtherm.models.cell_params import load_cell_parameters
-from packtherm.models.drive_sim import CYCLES, run_drive
-from packtherm.models.driver import PROFILES
-from packtherm.models.tecm import PackLayout, Tecm
-from packtherm.models.vehicle import VehicleParameterError, load_vehicle
+from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.cell.tecm import PackLayout, Tecm
+from packtherm.models.drive.driver import PROFILES
+from packtherm.models.drive.simulation import CYCLES, run_drive
+from packtherm.models.drive.vehicle import VehicleParameterError, load_vehicle
 from packtherm.service.errors import UserError
 from packtherm.service.plot_drive import plot_drive
 

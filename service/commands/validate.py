@@ -21,8 +21,8 @@ from numpy.typing import NDArray
 
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log
-from packtherm.models.cell_params import load_cell_parameters
-from packtherm.models.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
 
 from ..errors import UserError
 

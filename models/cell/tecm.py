@@ -1,0 +1,392 @@
+"""Thermal equivalent circuit model (paper section 2, eq. 1-11), one cell standing for the pack.
+
+Electrical: U = OCV(SOC, T) - I R0 - U1 - U2 with two RC branches (eq. 1-3), discharge
+current positive. Each step is discretised exactly for a current that is linear over the
+step (first-order hold; zero-order hold is the special case i0 = i1), so the result does
+not depend on a small time step. SOC is coulomb-counted.
+
+Heat (Bernardi): irreversible = R0 <I^2> + sum_k <U_k^2>/R_k, i.e. the ohmic drop with the
+mean of I^2 over the step (not the square of the mean) plus what the RC branches' resistors
+dissipate (their own current U_k/R_k, not the terminal current); reversible = -I T dOCV/dT
+(with discharge positive; the paper's eq. 7-8 '+' would need charge-positive current).
+
+Thermal: lumped mass m c with convective cooling hA towards an ambient/coolant temperature
+(eq. 10-11), integrated exactly for the step's constant mean heat rate. Pack scaling follows
+DESIGN.md: cell current = pack current / parallel and the pack's thermal mass is the sum of
+its cells', so one cell and the pack share one temperature (not the paper's eq. 9).
+
+Parameters are evaluated once per step at the start state (SOC, T) and the step's RMS
+current; the ohmic drop of the end-of-step voltage uses R0 at the end current itself (a
+current that reverses within a step has a small RMS, and R0 falls with current). `Tecm.step` is the scalar path for the 1 Hz loop; `Tecm.simulate` is the
+vectorised path for whole profiles, solving the same discrete equations.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import flags as fl
+from .params import CellParameters
+
+KELVIN = 273.15
+
+
+@dataclass(frozen=True)
+class PackLayout:
+    """`series` x `parallel` identical cells (paper: 160S20P)."""
+
+    series: int = 160
+    parallel: int = 20
+
+    def __post_init__(self) -> None:
+        if self.series < 1 or self.parallel < 1:
+            raise ValueError(
+                f"pack layout must be at least 1S1P, got {self.series}S{self.parallel}P"
+            )
+
+    @classmethod
+    def parse(cls, text: str) -> PackLayout:
+        """'160S20P' (case-insensitive) -> PackLayout(160, 20)."""
+        t = text.strip().upper()
+        try:
+            s, rest = t.split("S", 1)
+            if not rest.endswith("P"):
+                raise ValueError
+            return cls(int(s), int(rest[:-1]))
+        except ValueError:
+            raise ValueError(f"pack layout must look like '160S20P', got {text!r}") from None
+
+    @property
+    def cells(self) -> int:
+        return self.series * self.parallel
+
+    def __str__(self) -> str:
+        return f"{self.series}S{self.parallel}P"
+
+
+class TecmState(NamedTuple):
+    """Cell state between steps. `current_a` is the current at the state's instant."""
+
+    soc: float
+    u_rc1_v: float
+    u_rc2_v: float
+    temp_k: float
+    current_a: float = 0.0
+
+
+class TecmStep(NamedTuple):
+    """Result of one step: the new state (first five fields) and what happened over the step."""
+
+    soc: float
+    u_rc1_v: float
+    u_rc2_v: float
+    temp_k: float
+    current_a: float
+    voltage_v: float  # cell terminal voltage at the end of the step
+    heat_w: float  # mean cell heat rate over the step (irreversible + reversible)
+    heat_irrev_w: float
+    heat_rev_w: float
+    flags: int  # packtherm.models.cell.flags bit set
+
+    @property
+    def state(self) -> TecmState:
+        return TecmState(self.soc, self.u_rc1_v, self.u_rc2_v, self.temp_k, self.current_a)
+
+
+class Trajectory(NamedTuple):
+    """Whole-profile result of `Tecm.simulate`: arrays over the N samples of the input.
+
+    Index 0 is the initial state; heat arrays hold the mean over the step ending at that
+    sample (0 at index 0).
+    """
+
+    time_s: NDArray[np.float64]
+    current_a: NDArray[np.float64]
+    soc: NDArray[np.float64]
+    u_rc1_v: NDArray[np.float64]
+    u_rc2_v: NDArray[np.float64]
+    temp_k: NDArray[np.float64]
+    voltage_v: NDArray[np.float64]
+    heat_w: NDArray[np.float64]
+    heat_irrev_w: NDArray[np.float64]
+    heat_rev_w: NDArray[np.float64]
+    flags: NDArray[np.int64]
+
+
+def _rc_step(u0: float, i0: float, i1: float, r: float, c: float, dt: float) -> tuple[float, float]:
+    """Exact RC branch update over dt for a linear current i0 -> i1.
+
+    Returns (U at end, integral of U^2 over the step). With U(t) = A e^{-t/tau} + B + K t,
+    K = R (i1 - i0)/dt, B = R i0 - K tau, A = u0 - B.
+    """
+    tau = r * c
+    a = dt / tau
+    e = math.exp(-a)
+    e1 = -math.expm1(-a)  # 1 - e^{-a}
+    k = r * (i1 - i0) / dt
+    b = r * i0 - k * tau
+    aa = u0 - b
+    u1 = u0 * e + r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
+    # integral over [0, dt] of (A e^{-t/tau} + B + K t)^2
+    int_e2 = -0.5 * tau * math.expm1(-2.0 * a)
+    int_e = tau * e1
+    int_te = tau * tau * (e1 - a * e)
+    sq = (
+        aa * aa * int_e2
+        + 2.0 * aa * b * int_e
+        + 2.0 * aa * k * int_te
+        + b * b * dt
+        + b * k * dt * dt
+        + k * k * dt * dt * dt / 3.0
+    )
+    return u1, sq
+
+
+def _rc_heat_many(u0, i0, i1, r, c, dt):
+    """Integral of U^2 over each step, vectorised (the same formula as `_rc_step`)."""
+    tau = r * c
+    a = dt / tau
+    e = np.exp(-a)
+    e1 = -np.expm1(-a)
+    k = r * (i1 - i0) / dt
+    b = r * i0 - k * tau
+    aa = u0 - b
+    return (
+        aa * aa * (-0.5 * tau * np.expm1(-2.0 * a))
+        + 2.0 * aa * b * (tau * e1)
+        + 2.0 * aa * k * (tau * tau * (e1 - a * e))
+        + b * b * dt
+        + b * k * dt * dt
+        + k * k * dt * dt * dt / 3.0
+    )
+
+
+def _thermal_step_factors(x: float) -> tuple[float, float]:
+    """Exact lumped-thermal step for x = hA dt / (m c): T1 = T_amb + (T0 - T_amb) e^{-x} + Q dt/(m c) g.
+
+    g = (1 - e^{-x}) / x, evaluated stably for small x (g -> 1: no cooling, pure heating).
+    """
+    if x < 1e-8:
+        return 1.0 - x, 1.0 - 0.5 * x
+    return math.exp(-x), -math.expm1(-x) / x
+
+
+def affine_scan(a: NDArray[np.float64], b: NDArray[np.float64], x0: float) -> NDArray[np.float64]:
+    """x[0] = x0, x[n+1] = a[n] x[n] + b[n], for all n at once (parallel prefix, log2 N passes).
+
+    Numerically as benign as the sequential loop: only products of the a's and sums occur.
+    """
+    aa = np.asarray(a, dtype=float).copy()
+    bb = np.asarray(b, dtype=float).copy()
+    shift = 1
+    n = len(aa)
+    while shift < n:
+        # compose each map with the one `shift` earlier: x -> a_i (a_j x + b_j) + b_i
+        bb[shift:] = aa[shift:] * bb[:-shift] + bb[shift:]
+        aa[shift:] = aa[shift:] * aa[:-shift]
+        shift *= 2
+    out = np.empty(n + 1)
+    out[0] = x0
+    out[1:] = aa * x0 + bb
+    return out
+
+
+class Tecm:
+    """The TECM for one cell type in a pack layout, with optional convective cooling.
+
+    `cooling_w_per_k` is hA per cell (W/K) towards the ambient/coolant temperature given to
+    each step; 0 is insulated, as in the paper's chamber tests.
+    """
+
+    def __init__(
+        self,
+        cell: CellParameters,
+        pack: PackLayout | None = None,
+        cooling_w_per_k: float = 0.0,
+    ):
+        if cooling_w_per_k < 0:
+            raise ValueError(f"cooling_w_per_k must be >= 0, got {cooling_w_per_k}")
+        self.cell = cell
+        self.pack = pack or PackLayout()
+        self.cooling_w_per_k = float(cooling_w_per_k)
+        self._q_as = cell.capacity_ah * 3600.0
+        self._mc = cell.thermal_mass_j_per_k
+
+    # ------------------------------------------------------------------ state helpers
+
+    def rest_state(self, soc: float, temp_c: float) -> TecmState:
+        """A rested cell: no polarisation, no current."""
+        return TecmState(soc, 0.0, 0.0, temp_c + KELVIN, 0.0)
+
+    def voltage(self, state: TecmState, r0_ohm: float | None = None) -> float:
+        """Cell terminal voltage of a state (eq. 1), R0 looked up at the state if not given."""
+        if r0_ohm is None:
+            r0_ohm = self.cell.rc_at(state.soc, state.temp_k - KELVIN, abs(state.current_a))[0][0]
+        ocv = self.cell.ocv_at(state.soc, state.temp_k - KELVIN)
+        return ocv - state.current_a * r0_ohm - state.u_rc1_v - state.u_rc2_v
+
+    def cell_current(self, pack_current_a: float) -> float:
+        return pack_current_a / self.pack.parallel
+
+    # ------------------------------------------------------------------ scalar path
+
+    def step(
+        self,
+        state: TecmState,
+        current_a: float,
+        dt_s: float,
+        ambient_k: float,
+        current_rms_a: float | None = None,
+        hold: str = "linear",
+    ) -> TecmStep:
+        """Advance one cell by dt_s to the sample `current_a` (cell current, discharge +).
+
+        `hold="linear"` reads the current as linear from `state.current_a` to `current_a`
+        (a sampled log); `"zoh"` as constant `current_a` over the step. `current_rms_a`, if
+        the caller measured it, replaces the hold's mean of I^2 in the heat.
+        """
+        # float(): numpy scalars would make every later operation ~3x slower
+        i1 = float(current_a)
+        i0 = float(state.current_a) if hold == "linear" else i1
+        if current_rms_a is None:
+            ms = (i0 * i0 + i0 * i1 + i1 * i1) / 3.0
+        else:
+            ms = current_rms_a * current_rms_a
+        i_mean = 0.5 * (i0 + i1)
+        cell = self.cell
+        t0 = state.temp_k
+        (r0, r1, r2, c1, c2), r0_end, flags = cell.rc_step_at(
+            state.soc, t0 - KELVIN, math.sqrt(ms), abs(i1)
+        )
+        u1, sq1 = _rc_step(state.u_rc1_v, i0, i1, r1, c1, dt_s)
+        u2, sq2 = _rc_step(state.u_rc2_v, i0, i1, r2, c2, dt_s)
+        q_irr = r0 * ms + (sq1 / r1 + sq2 / r2) / dt_s
+        q_rev = -i_mean * t0 * cell.docv_dt_at(state.soc)
+        q = q_irr + q_rev
+        soc = state.soc - i_mean * dt_s / self._q_as
+        decay, gain = _thermal_step_factors(self.cooling_w_per_k * dt_s / self._mc)
+        temp = ambient_k + (t0 - ambient_k) * decay + q * dt_s / self._mc * gain
+        v = cell.ocv_at(soc, temp - KELVIN) - i1 * r0_end - u1 - u2
+        if v < cell.voltage_min_v:
+            flags |= fl.V_LOW
+        elif v > cell.voltage_max_v:
+            flags |= fl.V_HIGH
+        if soc < 0.0 or soc > 1.0:
+            flags |= fl.SOC_RANGE
+        return TecmStep(soc, u1, u2, temp, i1, v, q, q_irr, q_rev, flags)
+
+    def step_pack(
+        self,
+        state: TecmState,
+        pack_current_a: float,
+        dt_s: float,
+        ambient_k: float,
+        pack_current_rms_a: float | None = None,
+        hold: str = "linear",
+    ) -> TecmStep:
+        """`step` driven by the pack current; the result is per cell (see `pack_*`)."""
+        p = self.pack.parallel
+        rms = None if pack_current_rms_a is None else pack_current_rms_a / p
+        return self.step(state, pack_current_a / p, dt_s, ambient_k, rms, hold)
+
+    def pack_voltage_v(self, result: TecmStep | TecmState) -> float:
+        return self.pack.series * result.voltage_v  # type: ignore[union-attr]
+
+    def pack_heat_w(self, result: TecmStep) -> float:
+        return self.pack.cells * result.heat_w
+
+    # ------------------------------------------------------------------ vectorised path
+
+    def simulate(
+        self,
+        time_s: NDArray[np.float64],
+        current_a: NDArray[np.float64],
+        initial: TecmState,
+        ambient_k: float | NDArray[np.float64],
+        current_rms_a: NDArray[np.float64] | None = None,
+        hold: str = "linear",
+        tol_k: float = 1e-11,
+        max_iter: int = 60,
+    ) -> Trajectory:
+        """Whole-profile run on sampled cell current (index 0 is the initial instant).
+
+        The same discrete equations as `step`, solved vectorised: SOC by cumulative sum, the
+        RC branches and the temperature by `affine_scan`, and the weak dependence of the
+        parameters on temperature by fixed-point iteration on the temperature trajectory
+        until it changes by less than `tol_k`. `initial.current_a` is ignored: the
+        profile's first sample is the current at the initial instant.
+        `current_rms_a[n]` (n >= 1), if given, is the RMS over the step ending at n.
+        """
+        t = np.asarray(time_s, dtype=float)
+        i = np.asarray(current_a, dtype=float)
+        n = len(t)
+        if n < 2 or len(i) != n:
+            raise ValueError("time_s and current_a must have the same length >= 2")
+        dt = np.diff(t)
+        if np.any(dt <= 0):
+            raise ValueError("time_s must be strictly increasing")
+        i1 = i[1:]
+        i0 = i[:-1] if hold == "linear" else i1
+        if current_rms_a is None:
+            ms = (i0 * i0 + i0 * i1 + i1 * i1) / 3.0
+        else:
+            ms = np.asarray(current_rms_a, dtype=float)[1:] ** 2
+        i_mean = 0.5 * (i0 + i1)
+        amb = np.broadcast_to(np.asarray(ambient_k, dtype=float), (n,))[1:]
+        soc = np.empty(n)
+        soc[0] = initial.soc
+        soc[1:] = initial.soc - np.cumsum(i_mean * dt) / self._q_as
+        docv = self.cell.docv_dt_at_many(soc[:-1])
+        irms = np.sqrt(ms)
+        x = self.cooling_w_per_k * dt / self._mc
+        decay = np.where(x < 1e-8, 1.0 - x, np.exp(-x))
+        gain = np.where(x < 1e-8, 1.0 - 0.5 * x, -np.expm1(-x) / np.where(x < 1e-8, 1.0, x))
+
+        temp = np.full(n, initial.temp_k)
+        for _ in range(max_iter):
+            params, r0_end, flags = self.cell.rc_step_at_many(
+                soc[:-1], temp[:-1] - KELVIN, irms, np.abs(i1)
+            )
+            r0, r1, r2, c1, c2 = params.T
+            u1 = self._rc_profile(initial.u_rc1_v, i0, i1, r1, c1, dt)
+            u2 = self._rc_profile(initial.u_rc2_v, i0, i1, r2, c2, dt)
+            sq1 = _rc_heat_many(u1[:-1], i0, i1, r1, c1, dt)
+            sq2 = _rc_heat_many(u2[:-1], i0, i1, r2, c2, dt)
+            q_irr = r0 * ms + (sq1 / r1 + sq2 / r2) / dt
+            q_rev = -i_mean * temp[:-1] * docv
+            q = q_irr + q_rev
+            new_temp = affine_scan(
+                decay, amb * (1.0 - decay) + q * dt / self._mc * gain, initial.temp_k
+            )
+            change = float(np.max(np.abs(new_temp - temp)))
+            temp = new_temp
+            if change < tol_k:
+                break
+
+        volt = np.empty(n)
+        volt[1:] = self.cell.ocv_at_many(soc[1:], temp[1:] - KELVIN) - i1 * r0_end - u1[1:] - u2[1:]
+        volt[0] = self.voltage(
+            TecmState(initial.soc, initial.u_rc1_v, initial.u_rc2_v, initial.temp_k, i[0])
+        )
+        all_flags = np.zeros(n, dtype=np.int64)
+        all_flags[1:] = flags
+        all_flags[1:] |= np.where(volt[1:] < self.cell.voltage_min_v, fl.V_LOW, 0)
+        all_flags[1:] |= np.where(volt[1:] > self.cell.voltage_max_v, fl.V_HIGH, 0)
+        all_flags[1:] |= np.where((soc[1:] < 0) | (soc[1:] > 1), fl.SOC_RANGE, 0)
+        pad = lambda x: np.concatenate([[0.0], x])  # noqa: E731
+        return Trajectory(t, i, soc, u1, u2, temp, volt, pad(q), pad(q_irr), pad(q_rev), all_flags)
+
+    @staticmethod
+    def _rc_profile(u0, i0, i1, r, c, dt) -> NDArray[np.float64]:
+        """RC branch voltage at every sample: U[n+1] = e U[n] + (forced response)."""
+        tau = r * c
+        a = dt / tau
+        e = np.exp(-a)
+        e1 = -np.expm1(-a)
+        forced = r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
+        return affine_scan(e, forced, u0)
