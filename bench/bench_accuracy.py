@@ -28,6 +28,7 @@ from pathlib import Path
 
 import yaml
 
+from packtherm.models.cell.accuracy import VOLTAGE_TARGETS_V, missed_targets
 from packtherm.service.cli import main as packtherm
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,17 +42,12 @@ CASES = (
     ("bus-160s5p-15c-insulated", "bus-route", "aggressive", 15, "city-bus-160s5p.yaml", "160S5P", 0.0),
     ("bus-160s5p-40c-cooled", "bus-route", "C", 40, "city-bus-160s5p.yaml", "160S5P", 1.0),
 )  # fmt: skip
-TARGETS = {"voltage_mae_v": 2e-3, "voltage_rmse_v": 3e-3, "voltage_max_abs_v": 15e-3}
 
 
 def run(*argv: object) -> None:
     rc = packtherm([str(a) for a in argv])
     if rc != 0:
         raise SystemExit(f"packtherm {' '.join(map(str, argv))} failed with {rc}")
-
-
-def temp_ok(rec: dict) -> bool:
-    return rec["temp_max_abs_k"] <= max(0.3, 0.05 * abs(rec["temp_rise_k"]))
 
 
 def main() -> int:
@@ -100,14 +96,17 @@ def main() -> int:
         report = json.loads((out / "report.json").read_text())
         for rec in report["files"]:
             name = Path(rec["file"]).stem.removeprefix("ref_")
-            results[name] = {k: rec[k] for k in (*TARGETS, "temp_max_abs_k", "temp_rise_k")}
+            results[name] = {
+                k: rec[k] for k in (*VOLTAGE_TARGETS_V, "temp_max_abs_k", "temp_rise_k")
+            }
             results[name]["pack"] = pack
             results[name]["cooling_w_per_k"] = cooling
-            results[name]["pass"] = temp_ok(rec) and all(rec[k] <= v for k, v in TARGETS.items())
+            results[name]["pass"] = not missed_targets(rec)
 
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(
-        json.dumps({"cell": str(cell), "targets": TARGETS, "drives": results}, indent=2) + "\n"
+        json.dumps({"cell": str(cell), "targets": VOLTAGE_TARGETS_V, "drives": results}, indent=2)
+        + "\n"
     )
     print(
         f"{'drive':26s} {'V MAE':>7s} {'V RMSE':>7s} {'V max':>7s} {'T max err':>9s} {'T rise':>7s}  ok"

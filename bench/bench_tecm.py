@@ -25,7 +25,8 @@ import numpy as np
 
 from packtherm.deploy import bundled
 from packtherm.models.cell.params import load_cell_parameters
-from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.tecm import PackLayout, Tecm
+from packtherm.models.units import KELVIN
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE.parent / "tests"))

@@ -1,4 +1,4 @@
-"""Bundled data: cell parameters, DBC, signal maps, sample logs, trained models."""
+"""Bundled data: cell parameters, vehicles, DBC, service config, sample CAN logs, examples."""
 
 from importlib.resources import files
 from pathlib import Path

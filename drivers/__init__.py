@@ -1,1 +1,1 @@
-"""The edges of packtherm: CAN sources, DBC decoding, Zenoh publishing, log replay."""
+"""The edges of packtherm: CAN sources, DBC decoding by a signal map, CAN and CSV logs."""

@@ -1,4 +1,4 @@
-"""Read and write the CSV time-series formats of DESIGN.md (drive logs, HPPC logs).
+"""Read and write the CSV time-series formats (drive logs, HPPC logs; docs/architecture.md).
 
 A table is a dict of column name -> float numpy array. Reading checks what a user's file
 can get wrong and says where: missing columns, non-numeric or NaN cells (file, row,
@@ -17,6 +17,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from packtherm.models.protocols.hppc_log import HPPC_COLUMNS
+
 DRIVE_COLUMNS = (
     "time_s",
     "speed_kmh",
@@ -28,7 +30,6 @@ DRIVE_COLUMNS = (
     "temp_c",
     "ambient_c",
 )
-HPPC_COLUMNS = ("time_s", "current_a", "voltage_v", "temp_c", "ambient_c", "soc_pct")
 
 Table = dict[str, NDArray[np.float64]]
 
@@ -164,7 +165,7 @@ def write_table(
 
 
 def read_drive_log(path: str | Path, optional_empty: Iterable[str] = ()) -> Table:
-    """A drive log (DESIGN.md format); all nine columns required."""
+    """A drive log (`DRIVE_COLUMNS`); all nine columns required."""
     return read_table(path, DRIVE_COLUMNS, optional_empty)
 
 
@@ -179,7 +180,7 @@ def write_drive_log(path: str | Path, table: Mapping[str, NDArray[np.float64]]) 
 
 
 def read_hppc_log(path: str | Path) -> Table:
-    """An HPPC log (DESIGN.md format); all six columns required."""
+    """An HPPC log (`HPPC_COLUMNS`); all six columns required."""
     return read_table(path, HPPC_COLUMNS)
 
 

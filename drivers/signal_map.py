@@ -23,13 +23,11 @@ the value it rejects, once, in one line.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from packtherm.models.yaml_file import read_yaml_mapping
+from packtherm.models.param_file import Fields, read_yaml_mapping
 
 from .csv_log import DRIVE_COLUMNS
 
@@ -37,16 +35,13 @@ from .csv_log import DRIVE_COLUMNS
 # (accel_mps2 is derived from speed, time_s from the frames' timestamps).
 INPUTS = tuple(c for c in DRIVE_COLUMNS if c not in ("time_s", "accel_mps2"))
 SAMPLE_MODES = ("latest", "mean")
-SIGNAL_KEYS = frozenset({"message", "signal", "scale", "offset", "min", "max", "sample"})
-SAMPLER_KEYS = frozenset({"stale_after_s"})
+SIGNAL_KEYS = ("message", "signal", "scale", "offset", "min", "max", "sample")
+SAMPLER_KEYS = ("stale_after_s",)
 DEFAULT_STALE_AFTER_S = 2.0
 
 
 class SignalMapError(ValueError):
     """The CAN configuration is invalid; the message names the file, field and value."""
-
-
-Fail = Callable[[str, str], SignalMapError]
 
 
 @dataclass(frozen=True)
@@ -83,49 +78,35 @@ def load_can_config(path: str | Path) -> CanConfig:
 
 def parse_can_config(doc: Any, path: Path) -> CanConfig:
     """Validate a parsed config document; `path` names it in errors and anchors `can.dbc`."""
-
-    def fail(field_name: str, msg: str) -> SignalMapError:
-        return SignalMapError(f"{path}: {field_name}: {msg}")
-
-    if not isinstance(doc, dict):
-        raise SignalMapError(f"{path}: expected a mapping at the top level")
-    vehicle_id = doc.get("vehicle_id")
-    if not isinstance(vehicle_id, str) or not vehicle_id.strip():
-        raise fail("vehicle_id", f"must be a non-empty string, got {vehicle_id!r}")
-
-    can_doc = _mapping(doc.get("can"), "can", fail)
-    options = dict(can_doc)
+    f = Fields(doc, SignalMapError, str(path))
+    vehicle_id = f.text("vehicle_id")
+    can_doc = f.section("can")
+    options = dict(can_doc.doc)
     interface = options.pop("interface", None)
     if not isinstance(interface, str) or not interface:
-        raise fail("can.interface", f"must be a python-can interface name, got {interface!r}")
+        raise can_doc.fail("interface", f"must be a python-can interface name, got {interface!r}")
     channel = options.pop("channel", None)
     if channel is not None and not isinstance(channel, str | int):
-        raise fail("can.channel", f"must be a string, got {channel!r}")
+        raise can_doc.fail("channel", f"must be a string, got {channel!r}")
     dbc = options.pop("dbc", None)
     if not isinstance(dbc, str) or not dbc:
-        raise fail("can.dbc", f"must be a path to a DBC file, got {dbc!r}")
+        raise can_doc.fail("dbc", f"must be a path to a DBC file, got {dbc!r}")
     dbc_path = (path.parent / dbc).resolve()
     if not dbc_path.is_file():
-        raise fail("can.dbc", f"file not found: {dbc_path}")
+        raise can_doc.fail("dbc", f"file not found: {dbc_path}")
 
-    sampler = _mapping(doc.get("sampler", {}), "sampler", fail)
-    for key in sampler:
-        if key not in SAMPLER_KEYS:
-            raise fail(f"sampler.{key}", f"unknown key (known: {', '.join(sorted(SAMPLER_KEYS))})")
-    stale = _number(
-        sampler.get("stale_after_s", DEFAULT_STALE_AFTER_S), "sampler.stale_after_s", fail
-    )
-    if stale <= 0:
-        raise fail("sampler.stale_after_s", f"must be > 0, got {stale!r}")
+    sampler = f.section("sampler", {})
+    sampler.reject_unknown(SAMPLER_KEYS)
+    stale = sampler.number("stale_after_s", DEFAULT_STALE_AFTER_S, gt=0)
 
-    signals_doc = _mapping(doc.get("signals"), "signals", fail)
-    if not signals_doc:
-        raise fail("signals", "maps no input (need at least one of " + ", ".join(INPUTS) + ")")
-    for name in signals_doc:
+    signals_doc = f.section("signals")
+    if not signals_doc.doc:
+        raise f.fail("signals", "maps no input (need at least one of " + ", ".join(INPUTS) + ")")
+    for name in signals_doc.doc:
         if name not in INPUTS:
-            raise fail(f"signals.{name}", f"unknown input (known: {', '.join(INPUTS)})")
+            raise signals_doc.fail(name, f"unknown input (known: {', '.join(INPUTS)})")
     signals = {
-        name: _signal(name, signals_doc[name], fail) for name in INPUTS if name in signals_doc
+        name: _signal(name, signals_doc.section(name)) for name in INPUTS if name in signals_doc.doc
     }
     return CanConfig(
         vehicle_id=vehicle_id,
@@ -138,42 +119,23 @@ def parse_can_config(doc: Any, path: Path) -> CanConfig:
     )
 
 
-def _signal(name: str, spec: Any, fail: Fail) -> SignalSpec:
-    where = f"signals.{name}"
-    spec = _mapping(spec, where, fail)
-    for key in spec:
-        if key not in SIGNAL_KEYS:
-            raise fail(f"{where}.{key}", f"unknown key (known: {', '.join(sorted(SIGNAL_KEYS))})")
-    for key in ("message", "signal"):
-        if not isinstance(spec.get(key), str) or not spec[key]:
-            raise fail(f"{where}.{key}", f"must be a DBC {key} name, got {spec.get(key)!r}")
+def _signal(name: str, spec: Fields) -> SignalSpec:
+    spec.reject_unknown(SIGNAL_KEYS)
+    message = spec.text("message")
+    signal = spec.text("signal")
     for key in ("min", "max"):
-        if key not in spec:
-            raise fail(f"{where}.{key}", "missing (the valid range of the used value)")
-    lo = _number(spec["min"], f"{where}.min", fail)
-    hi = _number(spec["max"], f"{where}.max", fail)
+        if not spec.has(key):
+            raise spec.fail(key, "missing (the valid range of the used value)")
+    lo = spec.number("min")
+    hi = spec.number("max")
     if not lo < hi:
-        raise fail(f"{where}.max", f"must be greater than min ({lo!r}), got {hi!r}")
-    scale = _number(spec.get("scale", 1.0), f"{where}.scale", fail)
+        raise spec.fail("max", f"must be greater than min ({lo!r}), got {hi!r}")
+    scale = spec.number("scale", 1.0)
     if scale == 0:
-        raise fail(f"{where}.scale", "must not be 0")
-    offset = _number(spec.get("offset", 0.0), f"{where}.offset", fail)
-    sample = spec.get("sample", "latest")
-    if sample not in SAMPLE_MODES:
-        raise fail(f"{where}.sample", f"must be one of {', '.join(SAMPLE_MODES)}, got {sample!r}")
-    return SignalSpec(name, spec["message"], spec["signal"], lo, hi, scale, offset, sample)
-
-
-def _mapping(value: Any, where: str, fail: Fail) -> dict:
-    if not isinstance(value, dict):
-        raise fail(where, f"must be a mapping, got {value!r}")
-    return value
-
-
-def _number(value: Any, where: str, fail: Fail) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise fail(where, f"must be a finite number, got {value!r}")
-    return float(value)
+        raise spec.fail("scale", "must not be 0")
+    offset = spec.number("offset", 0.0)
+    sample = spec.text("sample", "latest", choices=SAMPLE_MODES)
+    return SignalSpec(name, message, signal, lo, hi, scale, offset, sample)
 
 
 def check_against_dbc(

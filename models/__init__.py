@@ -1,5 +1,8 @@
-"""Pure numerics of packtherm: cell parameters, TECM, estimators, vehicle and driver models.
+"""Pure numerics of packtherm, one subpackage per job.
 
-Nothing here does I/O beyond reading a parameter file it is handed, starts threads or
-imports `packtherm.drivers`/`packtherm.service`.
+cell (parameters, interpolation, the TECM), identification (cell parameters from HPPC
+logs), protocols (test schedules, synthetic logs), reference (the PyBaMM physics cell),
+drive (vehicle, driver, cycles, drive simulation), style (driving-style features, PCA,
+live tracker). Nothing here does I/O beyond reading a parameter file it is handed, starts
+threads or imports `packtherm.drivers`/`packtherm.service`.
 """

@@ -1,1 +1,1 @@
-"""The packtherm application: 1 Hz loop, configuration, command line, health."""
+"""The packtherm application: the command line, its subcommands, the 1 Hz sampler, reports."""

@@ -26,8 +26,9 @@ def package_version() -> str:
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="packtherm",
-        description="Onboard battery-thermal service: TECM + Kalman estimate, NARX forecast, "
-        "pre-cooling advice over Zenoh; offline simulation, identification and analysis.",
+        description="Battery-thermal tools for electric vehicles: CAN decoding, the thermal "
+        "equivalent circuit model (TECM), drive simulation, cell identification from HPPC "
+        "tests, validation and driving-style analysis.",
     )
     parser.add_argument("--version", action="version", version=f"packtherm {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

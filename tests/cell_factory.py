@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from packtherm.models.cell.datasheet import TABLE1_CELL
 from packtherm.models.cell.params import CellParameters
 
 SOC = np.array([0.0, 0.5, 1.0])
@@ -41,11 +42,11 @@ def constant_cell(
     return CellParameters(
         name="constant-test-cell",
         capacity_ah=capacity_ah,
-        nominal_voltage_v=3.2,
-        voltage_min_v=2.5,
-        voltage_max_v=3.65,
-        mass_kg=0.654,
-        specific_heat_j_per_kgk=1060.0,
+        nominal_voltage_v=TABLE1_CELL.nominal_voltage_v,
+        voltage_min_v=TABLE1_CELL.voltage_min_v,
+        voltage_max_v=TABLE1_CELL.voltage_max_v,
+        mass_kg=TABLE1_CELL.mass_kg,
+        specific_heat_j_per_kgk=TABLE1_CELL.specific_heat_j_per_kgk,
         soc_axis=SOC,
         temp_axis_c=TEMP_C,
         current_axis_a=CURRENT_A,

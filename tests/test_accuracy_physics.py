@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from packtherm.models.cell.accuracy import missed_targets
 from packtherm.service.cli import main
 
 DATA = Path(__file__).parent / "data" / "reference" / "accuracy"
@@ -56,8 +57,4 @@ def test_identified_tecm_meets_the_targets_on_physics_drives(
     args = ["validate", str(DATA / drive), "--cell", str(identified), "--pack", pack]
     assert main([*args, "--cooling", str(cooling), "--out", str(out)]) == 0
     got = json.loads((out / "report.json").read_text())["files"][0]
-    print({k: v for k, v in got.items() if k.endswith(("_v", "_k"))})
-    assert got["voltage_mae_v"] <= 2e-3
-    assert got["voltage_rmse_v"] <= 3e-3
-    assert got["voltage_max_abs_v"] <= 15e-3
-    assert got["temp_max_abs_k"] <= max(0.3, 0.05 * got["temp_rise_k"])
+    assert missed_targets(got) == [], {k: v for k, v in got.items() if k.endswith(("_v", "_k"))}

@@ -11,8 +11,7 @@ from packtherm.models.identification.arrhenius_nodes import (
     dense_axis,
     with_arrhenius_nodes,
 )
-
-GAS_CONSTANT = 8.314462618
+from packtherm.models.units import KELVIN, arrhenius_factor
 
 
 def test_dense_axis_keeps_the_tested_temperatures_and_fills_at_most_step_apart():
@@ -24,7 +23,7 @@ def test_dense_axis_keeps_the_tested_temperatures_and_fills_at_most_step_apart()
 
 def test_an_arrhenius_resistance_is_exact_at_the_new_nodes():
     temps = np.array([15.0, 25.0, 35.0])
-    r = lambda t_c: 1e-3 * np.exp(40e3 / GAS_CONSTANT * (1 / (t_c + 273.15) - 1 / 298.15))  # noqa: E731
+    r = lambda t_c: 1e-3 / arrhenius_factor(40e3, t_c + KELVIN)  # noqa: E731
     dense = dense_axis(temps, 2.5)
     got = arrhenius_interp(temps, r(temps)[None, :], 1, dense)[0]
     assert np.allclose(got, r(dense), rtol=1e-12)

@@ -233,7 +233,7 @@ def _doc():
 @pytest.mark.parametrize(
     ("edit", "field", "value"),
     [
-        (lambda d: d.pop("vehicle_id"), "vehicle_id", "None"),
+        (lambda d: d.pop("vehicle_id"), "vehicle_id", "missing"),
         (lambda d: d["can"].pop("interface"), "can.interface", "None"),
         (lambda d: d["can"].update(dbc="nope.dbc"), "can.dbc", "nope.dbc"),
         (lambda d: d["sampler"].update(stale_after_s=0), "sampler.stale_after_s", "0"),

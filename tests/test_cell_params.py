@@ -11,6 +11,7 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
+from packtherm.models.cell.datasheet import TABLE1_CELL
 from packtherm.models.cell.params import (
     CellParameterError,
     load_cell_parameters,
@@ -36,7 +37,10 @@ def test_bundled_sets_load_and_cite_sources(name):
     d = yaml.safe_load(bundled(f"cells/{name}.yaml").read_text())
     cell = load_cell_parameters(bundled(f"cells/{name}.yaml"))
     assert cell.name == name
-    assert cell.capacity_ah == pytest.approx(20.0, rel=1e-3) and cell.mass_kg == 0.654
+    assert (
+        cell.capacity_ah == pytest.approx(TABLE1_CELL.capacity_ah, rel=1e-3)
+        and cell.mass_kg == TABLE1_CELL.mass_kg
+    )
     assert cell.current_dependence == "butler_volmer"
     assert d["sources"] and d["provenance"]["command"] and d["provenance"]["date"]
 

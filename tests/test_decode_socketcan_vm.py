@@ -70,6 +70,5 @@ wait $pid
     assert live.count("\n") > SLICE_S - 3  # one row a second
     assert live == (w / "file.csv").read_text()
     counters = json.loads((w / "live.json").read_text())
-    print(f"VM: {result.wall_s:.1f} s wall, {result.command_s:.1f} s in the guest; {counters}")
     assert counters["frames_seen"] == n_frames
     assert counters["bus_episodes"] == 0

@@ -12,8 +12,9 @@ import pytest
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import write_hppc_log
 from packtherm.models.cell.params import CellParameters, load_cell_parameters
-from packtherm.models.identification.identify import HppcLog, IdentificationError, identify_cell
+from packtherm.models.identification.identify import IdentificationError, identify_cell
 from packtherm.models.protocols.hppc import HppcProtocol
+from packtherm.models.protocols.hppc_log import HppcLog
 from packtherm.models.protocols.synth import synthesize_hppc
 from packtherm.service.cli import main
 
@@ -66,7 +67,6 @@ def test_round_trip_table_mode(default_cell):
     truth = table_cell(default_cell)
     result = identify_synthetic(truth, (25.0, 35.0), "table")
     err = relative_errors(result.cell, truth, r2_at_rest=False)
-    print("all nodes", {k: f"{100 * v:.2f} %" for k, v in err.items()})
     assert result.report["summary"]["pulses_failed"] == 0
     assert result.report["summary"]["min_r_squared"] > 0.9999
     assert np.allclose(result.cell.soc_axis, np.arange(1, 11) / 10)  # the protocol's levels
@@ -88,7 +88,6 @@ def test_round_trip_butler_volmer_default_set(default_cell):
     # R2 is compared with the truth's R2 at rest (relaxation), see identify_pulses
     soc = found.soc_axis
     err = relative_errors(found, default_cell, r2_at_rest=True)
-    print("all nodes", {k: f"{100 * v:.2f} %" for k, v in err.items()})
     assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["R2"] < 0.02, err
     assert err["C1"] < 0.10 and err["C2"] < 0.10, err
     # dOCV/dT from the rested points at the two temperatures
@@ -129,7 +128,7 @@ def test_failed_pulse_is_reported_and_filled(default_cell):
 # ------------------------------------------------------------------ bad data via the CLI
 
 
-def _hppc(tmp_path, cell, **edit):
+def _hppc(tmp_path, cell):
     data = synthesize_hppc(cell, 25.0, None, THERMOSTAT_W_PER_K)
     path = tmp_path / "h.csv"
     write_hppc_log(path, data)
@@ -212,7 +211,7 @@ def test_log_without_end_of_charge_borrows_the_top_slow_branch(default_cell):
 REFERENCE = Path(__file__).parent / "data" / "reference"
 
 
-def test_against_physics_reference(tmp_path, capsys):
+def test_against_physics_reference(tmp_path):
     """Identify from the PyBaMM reference HPPC (25 C, insulated), validate on its 4C drive."""
     cell = tmp_path / "ref.yaml"
     assert main(["identify", str(REFERENCE / "hppc_25c.csv"), "--out", str(cell)]) == 0
@@ -223,7 +222,6 @@ def test_against_physics_reference(tmp_path, capsys):
     assert main([*args, str(tmp_path / "d"), "--cell", str(literature)]) == 0
     got = json.loads((tmp_path / "v" / "report.json").read_text())["overall"]
     default = json.loads((tmp_path / "d" / "report.json").read_text())["overall"]
-    print(capsys.readouterr().out)
     # measured: MAE 2.3 mV, RMSE 2.8 mV (the literature set: 14 mV MAE). One temperature
     # gives no temperature dependence, and this drive warms the cell by 2.4 K; the issue's
     # targets are checked with four temperatures in test_accuracy_physics.py

@@ -4,13 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from packtherm.models.identification.level_fit import (
-    LevelFit,
-    find_levels,
-    history_profile,
-    segment_runs,
-)
-from packtherm.models.protocols.hppc import HppcProtocol, sample_schedule
+from packtherm.models.identification.level_fit import LevelFit, history_profile
+from packtherm.models.identification.segments import find_levels, segment_runs
+from packtherm.models.protocols.hppc import HppcProtocol
+from packtherm.models.protocols.schedule import sample_schedule
 
 PROTOCOL = HppcProtocol(soc_levels=(1.0, 0.9, 0.8))
 

@@ -8,8 +8,9 @@ import pytest
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import write_hppc_log
 from packtherm.models.cell.params import CellParameters, load_cell_parameters
-from packtherm.models.identification.identify import HppcLog, IdentificationError, identify_cell
+from packtherm.models.identification.identify import IdentificationError, identify_cell
 from packtherm.models.identification.ocv import sweep_ocv
+from packtherm.models.protocols.hppc_log import HppcLog
 from packtherm.models.protocols.ocv_test import OcvTestProtocol
 from packtherm.models.protocols.synth import synthesize_hppc, synthesize_log
 from packtherm.service.cli import main

@@ -16,12 +16,14 @@ import pytest
 pybamm = pytest.importorskip("pybamm", reason="the 'reference' extra (PyBaMM) is not installed")
 
 from packtherm.drivers.csv_log import read_drive_log, read_hppc_log, write_drive_log  # noqa: E402
-from packtherm.models.protocols.hppc import HppcProtocol, segment_edges_s  # noqa: E402
+from packtherm.models.protocols.hppc import HppcProtocol  # noqa: E402
+from packtherm.models.protocols.schedule import segment_edges_s  # noqa: E402
 from packtherm.models.reference import dfn as rc  # noqa: E402
+from packtherm.models.reference import parameters as params  # noqa: E402
 from packtherm.service.cli import main  # noqa: E402
 
 DATA = Path(__file__).parent / "data" / "reference"
-M_C = 0.654 * 1060.0
+M_C = params.CELL.thermal_mass_j_per_k
 
 
 def _trapz(y: np.ndarray, x: np.ndarray) -> float:
@@ -52,7 +54,7 @@ def test_charge_counted_equals_pybamm_discharge_capacity(insulated_run):
     r = insulated_run
     counted_ah = _trapz(r.current_a, r.time_s) / 3600.0  # exact for a linear profile
     assert r.discharge_ah[-1] == pytest.approx(counted_ah, rel=1e-5, abs=1e-7)
-    assert r.soc[-1] == pytest.approx(0.6 - counted_ah / rc.CAPACITY_AH, abs=1e-8)
+    assert r.soc[-1] == pytest.approx(0.6 - counted_ah / params.CAPACITY_AH, abs=1e-8)
 
 
 def test_solver_applies_the_requested_current_and_resolves_the_steps(insulated_run):
@@ -75,7 +77,7 @@ def test_profile_run_matches_a_pybamm_experiment_with_exact_steps():
     )
     sim = rc.make_simulation(
         "DFN",
-        rc.parameter_values(25.0, 0.0),
+        params.parameter_values(25.0, 0.0),
         experiment=exp,
         solver=pybamm.IDAKLUSolver(rtol=1e-6, atol=1e-6),
     )
@@ -118,7 +120,7 @@ def test_sanity_numbers_fall_in_plausible_bands():
     assert r[(25.0, 3.0)] < r[(25.0, 1.0)] < r[(25.0, 0.5)]  # Butler-Volmer
     assert rc.pulse_resistance_ohm(20.0, 25.0, soc=0.1)[1] > 1.3 * r[(25.0, 1.0)]  # paper Fig. 4
     soc = np.linspace(0.05, 1.0, 20)
-    dudt = rc.entropic_coefficient_v_per_k(soc)
+    dudt = params.entropic_coefficient_v_per_k(soc)
     assert np.all(np.abs(dudt) < 0.6e-3)
     assert dudt.min() < 0 < dudt.max()  # LFP cells change sign across SOC
 
@@ -140,7 +142,7 @@ def test_committed_hppc_file_is_consistent():
     first_pulse = next(k for k, seg in enumerate(segs) if seg.kind == "pulse_discharge")
     rested = np.searchsorted(t, segment_edges_s(segs)[first_pulse] - 1.0)
     assert log["soc_pct"][rested] == pytest.approx(100.0, abs=1e-3)
-    assert log["voltage_v"][rested] == pytest.approx(rc.VOLTAGE_MAX_V, abs=1e-4)
+    assert log["voltage_v"][rested] == pytest.approx(params.VOLTAGE_MAX_V, abs=1e-4)
     assert sorted(set(np.round(np.abs(i[i != 0]), 6))) == [2.0, 10.0, 20.0, 40.0, 60.0]
     size = sum(p.stat().st_size for p in DATA.iterdir())
     assert size < 5e6
@@ -167,7 +169,7 @@ def test_drive_command_round_trips_columns_and_uses_the_cache(short_drive, tmp_p
         np.testing.assert_allclose(ref[col], committed[col][:61], atol=tol)
     cell_ah = _trapz(src["current_a"] / 5, src["time_s"]) / 3600
     assert ref["soc_pct"][-1] == pytest.approx(80.0 - 100 * cell_ah / 20, abs=1e-3)
-    assert 160 * 3.0 < ref["voltage_v"].min() < ref["voltage_v"].max() < 160 * 3.65
+    assert 160 * 3.0 < ref["voltage_v"].min() < ref["voltage_v"].max() < 160 * params.VOLTAGE_MAX_V
     capsys.readouterr()
     assert main([*args[:-1], str(tmp_path / "again.csv")]) == 0
     assert "copied from cache" in capsys.readouterr().out
@@ -262,14 +264,14 @@ def test_reversible_heat_is_minus_i_t_docv_dt(soc, rel):
     (At SOC 0.15 the particle surface, which sets the heat, is measurably less lithiated
     than the bulk the rest-state formula uses, where graphite's dU/dT changes fast.)
     """
-    pv = rc.parameter_values(25.0, 1e3)
+    pv = params.parameter_values(25.0, 1e3)
     pv["Current function [A]"] = 10.0
     sim = rc.make_simulation(
         "DFN", pv, solver=pybamm.IDAKLUSolver(output_variables=["Reversible heating [W]"])
     )
     sol = sim.solve([0.0, 30.0], initial_soc=soc)
     q_rev_w = float(sol["Reversible heating [W]"](30.0))
-    soc_mid = soc - 10.0 * 15.0 / 3600.0 / rc.CAPACITY_AH
-    expected_w = -10.0 * 298.15 * float(rc.entropic_coefficient_v_per_k(np.array([soc_mid]))[0])
+    soc_mid = soc - 10.0 * 15.0 / 3600.0 / params.CAPACITY_AH
+    expected_w = -10.0 * 298.15 * float(params.entropic_coefficient_v_per_k(np.array([soc_mid]))[0])
     assert abs(expected_w) > 0.1
     assert q_rev_w == pytest.approx(expected_w, rel=rel)

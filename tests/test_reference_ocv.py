@@ -9,7 +9,7 @@ pytest.importorskip("pybamm", reason="the 'reference' extra (PyBaMM) is not inst
 
 from packtherm.drivers.csv_log import read_hppc_log
 from packtherm.models.identification.ocv import sweep_ocv
-from packtherm.models.reference import dfn as rc
+from packtherm.models.reference import parameters as ref
 from packtherm.service.cli import main
 
 
@@ -21,10 +21,10 @@ def test_ocv_command_writes_a_closed_sweep_and_uses_the_cache(tmp_path, capsys, 
     assert main(args) == 0
     d = read_hppc_log(out)
     # from a rested full charge (OCV 3.65 V), down to SOC 0.01 and back by charge counting
-    assert d["voltage_v"][0] == pytest.approx(rc.VOLTAGE_MAX_V, abs=1e-3)
+    assert d["voltage_v"][0] == pytest.approx(ref.VOLTAGE_MAX_V, abs=1e-3)
     assert d["soc_pct"].min() == pytest.approx(1.0, abs=0.01)
     assert d["soc_pct"][-1] == pytest.approx(100.0, abs=1e-3)
-    assert np.max(np.abs(d["current_a"])) == pytest.approx(0.2 * rc.CAPACITY_AH, rel=1e-6)
+    assert np.max(np.abs(d["current_a"])) == pytest.approx(0.2 * ref.CAPACITY_AH, rel=1e-6)
     _, ocv, half_gap = sweep_ocv(d["time_s"], d["current_a"], d["voltage_v"], d["soc_pct"] / 100)
     assert np.all(np.diff(ocv) > 0)  # LFP/graphite OCV rises with SOC
     assert np.all(half_gap > 0)  # discharge below, charge above the OCV

@@ -62,9 +62,6 @@ def test_aggressive_drivers_score_higher_on_the_acceleration_component(simulated
         name: float(np.mean([s for s, f in zip(scores, rows, strict=True) if f["driver"] == name]))
         for name in DRIVERS
     }
-    print(
-        {n: round(v, 2) for n, v in per_driver.items()}, {n: round(v, 3) for n, v in shares.items()}
-    )
     # Table 3 split on the simulated samples: the aggressive profile really is aggressive.
     assert shares["aggressive"] > shares["gentle"]
     assert per_driver["aggressive"] > per_driver["gentle"]

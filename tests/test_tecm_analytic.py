@@ -9,7 +9,8 @@ import pytest
 from cell_factory import constant_cell
 
 from packtherm.models.cell.flags import Flag
-from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.tecm import PackLayout, Tecm
+from packtherm.models.units import KELVIN
 
 R0, R1, R2, C1, C2 = 2e-3, 1e-3, 1.5e-3, 10_000.0, 200_000.0
 T_AMB_K = 25.0 + KELVIN

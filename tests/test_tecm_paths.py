@@ -12,7 +12,8 @@ from hypothesis import strategies as st
 
 from packtherm.deploy import bundled
 from packtherm.models.cell.params import load_cell_parameters
-from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.tecm import PackLayout, Tecm
+from packtherm.models.units import KELVIN
 
 DEFAULT_CELL = load_cell_parameters(bundled("cells/lfp-20ah.yaml"))
 # the literature set, smooth with the paper's trends (tools/make_lfp_20ah.py)

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from cell_factory import constant_cell, dynamic_profile
 
-from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.tecm import PackLayout, Tecm
+from packtherm.models.units import KELVIN
 
 pybamm = pytest.importorskip("pybamm", reason="PyBaMM not installed (pip install '.[reference]')")
 
@@ -51,7 +52,3 @@ def test_tecm_matches_pybamm_thevenin_over_one_hour(cooling_w_per_k):
     assert np.max(np.abs(ours.soc - ref["soc"])) < 1e-7  # solver tolerance
     assert np.max(np.abs(ours.voltage_v[1:] - ref["voltage_v"][1:])) < 1e-3
     assert np.max(np.abs(ours.temp_k - ref["temp_k"])) < 0.01
-    print(
-        f"hA={cooling_w_per_k} W/K: max |dV| = {np.max(np.abs(ours.voltage_v[1:] - ref['voltage_v'][1:])) * 1e3:.4f} mV, "
-        f"max |dT| = {np.max(np.abs(ours.temp_k - ref['temp_k'])) * 1e3:.4f} mK, rise {rise_k:.2f} K"
-    )

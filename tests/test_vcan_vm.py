@@ -99,10 +99,6 @@ def can_run(vcan_vm: ModuleType, tmp_path_factory: pytest.TempPathFactory) -> tu
     code = f"{inspect.getsource(guest_check)}\n"
     code += f"guest_check({str(log_path)!r}, {CANSEND_FRAMES!r}, {GUEST_TIMEOUT_S!r})\n"
     result = vcan_vm.run_in_vm([sys.executable, "-c", code], str(REPO_ROOT), VM_TIMEOUT_S)
-    print(
-        f"vcan VM: {result.wall_s:.1f} s wall, {result.command_s:.1f} s guest command, "
-        f"{result.overhead_s:.1f} s boot + shutdown; console log {result.console_log_path}"
-    )
     assert result.returncode == 0, result.stderr
     return result, json.loads(result.stdout.splitlines()[-1]), expected
 

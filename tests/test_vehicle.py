@@ -93,32 +93,32 @@ def test_passenger_car_loads_too():
 
 
 @pytest.mark.parametrize(
-    ("section", "key", "value", "message"),
+    ("section", "key", "value"),
     [
-        ("body", "mass_kg", -1, "body.mass_kg' must be > 0"),
-        ("body", "mass_kg", "heavy", "body.mass_kg' must be a number"),
-        (
-            "drivetrain",
-            "drivetrain_efficiency",
-            1.2,
-            "drivetrain.drivetrain_efficiency' must be in",
-        ),
-        ("pack", "series", 1.5, "pack.series' must be an integer"),
-        ("body", "rotating_mass_factor", 0.9, "body.rotating_mass_factor' must be >= 1"),
+        ("body", "mass_kg", -1),
+        ("body", "mass_kg", "heavy"),
+        ("drivetrain", "drivetrain_efficiency", 1.2),
+        ("pack", "series", 1.5),
+        ("body", "rotating_mass_factor", 0.9),
+        ("body", "mass_kgg", 10500),  # a typo is an unknown key, not a silent extra
     ],
 )
-def test_validation_names_the_field(section, key, value, message):
+def test_validation_names_the_field_and_the_value(section, key, value):
     d = yaml.safe_load(BUS.read_text())
     d[section][key] = value
-    with pytest.raises(VehicleParameterError, match=message.replace(".", r"\.")):
-        vehicle_from_dict(d)
+    with pytest.raises(VehicleParameterError) as err:
+        vehicle_from_dict(d, origin="bus.yaml")
+    msg = str(err.value)
+    assert msg.startswith(f"bus.yaml: {section}.{key}: ") and "\n" not in msg
+    assert repr(value) in msg or "unknown key" in msg
 
 
 def test_missing_field_and_file(tmp_path):
     d = yaml.safe_load(BUS.read_text())
     del d["drivetrain"]["gear_ratio"]
-    with pytest.raises(VehicleParameterError, match=r"missing field 'drivetrain\.gear_ratio'"):
-        vehicle_from_dict(d)
+    with pytest.raises(VehicleParameterError) as err:
+        vehicle_from_dict(d, origin="bus.yaml")
+    assert str(err.value) == "bus.yaml: drivetrain.gear_ratio: missing"
     with pytest.raises(VehicleParameterError, match="cannot read"):
         load_vehicle(tmp_path / "nope.yaml")
     (tmp_path / "bad.yaml").write_text("body: [unclosed")

@@ -3,9 +3,9 @@
     python tools/make_lfp_20ah.py
 
 The numbers are representative of a 20 Ah prismatic LiFePO4/graphite cell, built from
-cited literature forms (see the `sources` section written into the file). It was the
-default until `lfp-20ah.yaml` was identified from HPPC data (`packtherm identify`, see
-bench/bench_accuracy.py); tests keep it as a smooth, known truth with the paper's trends.
+cited literature forms (see the `sources` section written into the file). The bundled
+default `lfp-20ah.yaml` is identified from HPPC data instead (bench/bench_accuracy.py);
+tests use this set as a smooth, known truth with the paper's trends.
 """
 
 from __future__ import annotations
@@ -15,14 +15,13 @@ from pathlib import Path
 
 import numpy as np
 
+from packtherm.models.cell.datasheet import TABLE1_CELL
 from packtherm.models.cell.params import (
     CellParameters,
     butler_volmer_factor_many,
     save_cell_parameters,
 )
-
-GAS_CONSTANT = 8.314462618  # J/(mol K)
-T_REF_K = 298.15
+from packtherm.models.units import KELVIN, arrhenius_factor
 
 SOC = np.round(np.arange(0.1, 1.01, 0.1), 2)
 TEMP_C = np.array([15.0, 25.0, 35.0, 45.0])
@@ -46,9 +45,8 @@ DOCV_DT = [-0.40, -0.38, -0.34, -0.30, -0.22, -0.15, -0.08, -0.05, -0.02, -0.02,
 
 
 def arrhenius(temp_c: np.ndarray, ea_j_per_mol: float) -> np.ndarray:
-    """Resistance scale factor exp(Ea/R (1/T - 1/T_ref)): rises as temperature falls."""
-    t = temp_c + 273.15
-    return np.exp(ea_j_per_mol / GAS_CONSTANT * (1.0 / t - 1.0 / T_REF_K))
+    """Resistance scale factor (the inverse of the rate's): rises as temperature falls."""
+    return 1.0 / arrhenius_factor(ea_j_per_mol, temp_c + KELVIN)
 
 
 def soc_factor(soc: np.ndarray) -> np.ndarray:
@@ -81,12 +79,12 @@ def build() -> CellParameters:
     ocv = np.array(OCV_25C_V)[:, None] + docv[:, None] * (TEMP_C[None, :] - 25.0)
     return CellParameters(
         name="lfp-20ah-representative",
-        capacity_ah=20.0,
-        nominal_voltage_v=3.2,
-        voltage_min_v=2.5,
-        voltage_max_v=3.65,
-        mass_kg=0.654,
-        specific_heat_j_per_kgk=1060.0,
+        capacity_ah=TABLE1_CELL.capacity_ah,
+        nominal_voltage_v=TABLE1_CELL.nominal_voltage_v,
+        voltage_min_v=TABLE1_CELL.voltage_min_v,
+        voltage_max_v=TABLE1_CELL.voltage_max_v,
+        mass_kg=TABLE1_CELL.mass_kg,
+        specific_heat_j_per_kgk=TABLE1_CELL.specific_heat_j_per_kgk,
         soc_axis=SOC,
         temp_axis_c=TEMP_C,
         current_axis_a=CURRENT_A,

@@ -1,7 +1,7 @@
 schema: packtherm.vehicle/1
 name: city-bus-12m
 sources:
-  - "Table 11 of the paper (Energies 2023, TECM + NARX bus study): curb mass, C_D, A, f, r, delta, g, 200 kW motor, pack 512 V / 400 Ah"
+  - "Table 11 of Thermal Modeling and Prediction of the Lithium-ion Battery Based on Driving Behavior, Energies 15 (2022) 9088, doi:10.3390/en15239088: curb mass, C_D, A, f, r, delta, g, 200 kW motor, pack 512 V / 400 Ah"
   - "not in Table 11, typical 12 m e-bus values: motor peak torque and gear ratio (about 32 kN at the wheel, 3 m/s2 launch), drivetrain efficiency, regen limit, auxiliaries"
 body:
   mass_kg: 10500            # Table 11 curb mass (empty bus, as the paper simulates)

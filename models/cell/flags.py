@@ -16,11 +16,6 @@ class Flag(enum.IntFlag):
     SOC_OUT_OF_RANGE = 32  # SOC left [0, 1]: the coulomb count is reported, never clamped
 
 
-def describe(flags: int) -> list[str]:
-    """Names of the flags set in `flags`, lower-case, for logs and JSON."""
-    return [f.name.lower() for f in Flag if f.name and flags & f]
-
-
 # Plain ints for the hot path (IntFlag arithmetic is slow in CPython).
 SOC_GRID = int(Flag.SOC_OUTSIDE_GRID)
 TEMP_GRID = int(Flag.TEMP_OUTSIDE_GRID)

@@ -5,7 +5,7 @@ The scalar path (`Bilinear.at`, `Trilinear.at`) works on Python floats and lists
 whole profiles. Both apply the same formula, so they agree to rounding.
 
 Outside the grid the value is clamped to the edge (never NaN, never extrapolated) and the
-caller is told which axis was left, so a Kalman filter sees a continuous function and the
+caller is told which axis was left, so an estimator sees a continuous function and the
 result can still be flagged.
 """
 

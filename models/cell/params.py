@@ -10,7 +10,11 @@ File format (YAML, `schema: packtherm.cell/1`), SI units with the unit in every 
     butler_volmer:                               each [soc][temp]
         {r0_inf_ohm, r0_ct_ohm, r0_iref_a, r1_..., r2_..., c1_f, c2_f}
     ocv: {soc: [...], temp_c: [...], ocv_v: [soc][temp], docv_dt_v_per_k: [soc]}
-    sources, provenance                          free-form metadata (citations, how made)
+    description, sources, provenance, identification, notes
+                                                 free-form metadata (citations, how made)
+
+Any other key is an error that lists the known ones (a typo in an optional key must not
+silently change the model).
 
 With `current_dependence: butler_volmer` each resistance follows the symmetric
 Butler-Volmer charge-transfer form R(|I|) = R_inf + R_ct * asinh(x)/x, x = |I|/I_ref
@@ -31,7 +35,7 @@ import numpy as np
 import yaml
 from numpy.typing import NDArray
 
-from ..yaml_file import read_yaml_mapping
+from ..param_file import Fields, read_yaml_mapping
 from . import flags as fl
 from .interp import Bilinear, Trilinear
 
@@ -93,6 +97,12 @@ class CellParameters:
     ocv_v: NDArray[np.float64]
     docv_dt_v_per_k: NDArray[np.float64]
     metadata: dict[str, Any] = field(default_factory=dict)
+    # lookups built from the tables once (frozen: set in __post_init__)
+    _rc: Trilinear = field(init=False, repr=False, compare=False)  # table mode
+    _bv: Bilinear = field(init=False, repr=False, compare=False)  # Butler-Volmer mode
+    _ocv: Bilinear = field(init=False, repr=False, compare=False)
+    _docv_axis: list[float] = field(init=False, repr=False, compare=False)
+    _docv: list[float] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         _validate(self)
@@ -125,13 +135,13 @@ class CellParameters:
         update and the heat), R0 at the end-of-step current (the terminal voltage's ohmic
         drop, which belongs to the instantaneous current), and the grid flags."""
         if self.current_dependence == "table":
-            v, os_, ot, oi = self._rc.at(soc, temp_c, current_rms_a)  # type: ignore[attr-defined]
+            v, os_, ot, oi = self._rc.at(soc, temp_c, current_rms_a)
             flags = (fl.SOC_GRID if os_ else 0) | (fl.TEMP_GRID if ot else 0)
             if current_end_abs_a == current_rms_a:
                 return v, v[0], flags | (fl.CURRENT_GRID if oi else 0)
-            end, _, _, oe = self._rc.at(soc, temp_c, current_end_abs_a)  # type: ignore[attr-defined]
+            end, _, _, oe = self._rc.at(soc, temp_c, current_end_abs_a)
             return v, end[0], flags | (fl.CURRENT_GRID if oi or oe else 0)
-        b, os_, ot = self._bv.at(soc, temp_c)  # type: ignore[attr-defined]
+        b, os_, ot = self._bv.at(soc, temp_c)
         bvf = butler_volmer_factor
         out = [
             b[0] + b[1] * bvf(current_rms_a / b[2]),
@@ -158,11 +168,11 @@ class CellParameters:
             np.asarray(a, dtype=float) for a in (soc, temp_c, current_rms_a, current_end_abs_a)
         )
         if self.current_dependence == "table":
-            v, os_, ot, oi = self._rc.at_many(soc, temp_c, cur)  # type: ignore[attr-defined]
-            v_end, _, _, oe = self._rc.at_many(soc, temp_c, end)  # type: ignore[attr-defined]
+            v, os_, ot, oi = self._rc.at_many(soc, temp_c, cur)
+            v_end, _, _, oe = self._rc.at_many(soc, temp_c, end)
             flags = os_ * fl.SOC_GRID | ot * fl.TEMP_GRID | (oi | oe) * fl.CURRENT_GRID
             return v, v_end[:, 0], flags.astype(np.int64)
-        b, os_, ot = self._bv.at_many(soc, temp_c)  # type: ignore[attr-defined]
+        b, os_, ot = self._bv.at_many(soc, temp_c)
         out = np.empty((len(soc), 5))
         for k in range(3):
             out[:, k] = b[:, 3 * k] + b[:, 3 * k + 1] * butler_volmer_factor_many(
@@ -174,15 +184,15 @@ class CellParameters:
 
     def ocv_at(self, soc: float, temp_c: float) -> float:
         """Open-circuit voltage (V), clamped at the grid edges."""
-        return self._ocv.at(soc, temp_c)[0][0]  # type: ignore[attr-defined]
+        return self._ocv.at(soc, temp_c)[0][0]
 
     def ocv_at_many(self, soc, temp_c) -> NDArray[np.float64]:
         """Vectorised `ocv_at`."""
-        return self._ocv.at_many(soc, temp_c)[0][:, 0]  # type: ignore[attr-defined]
+        return self._ocv.at_many(soc, temp_c)[0][:, 0]
 
     def docv_dt_at(self, soc: float) -> float:
         """Entropic coefficient dOCV/dT (V/K) at `soc`, linear in SOC, clamped."""
-        axis, vals = self._docv_axis, self._docv  # type: ignore[attr-defined]
+        axis, vals = self._docv_axis, self._docv
         if soc <= axis[0]:
             return vals[0]
         if soc >= axis[-1]:
@@ -221,10 +231,7 @@ class CellParameters:
     @classmethod
     def from_dict(cls, d: dict[str, Any], origin: str = "cell parameters") -> CellParameters:
         """Build and validate from the file representation; errors name `origin` and the field."""
-        try:
-            return _from_dict(cls, d)
-        except CellParameterError as exc:
-            raise CellParameterError(f"{origin}: {exc}") from None
+        return _from_dict(cls, d, origin)
 
 
 def load_cell_parameters(path: str | Path) -> CellParameters:
@@ -249,88 +256,72 @@ def save_cell_parameters(params: CellParameters, path: str | Path) -> None:
 
 # ---------------------------------------------------------------- parsing and validation
 
-
-def _array(d: dict[str, Any], key: str, where: str, ndim: int) -> NDArray[np.float64]:
-    if key not in d:
-        raise CellParameterError(f"missing field '{where}{key}'")
-    try:
-        a = np.asarray(d[key], dtype=float)
-    except (TypeError, ValueError):
-        raise CellParameterError(f"field '{where}{key}' is not a numeric array") from None
-    if a.ndim != ndim:
-        raise CellParameterError(
-            f"field '{where}{key}' must have {ndim} dimension(s), got {a.ndim}"
-        )
-    if not np.all(np.isfinite(a)):
-        raise CellParameterError(f"field '{where}{key}' contains NaN or infinity")
-    return a
+CURRENT_DEPENDENCES = ("table", "butler_volmer")
+METADATA_KEYS = ("description", "sources", "provenance", "identification", "notes")
+TOP_KEYS = (
+    "schema", "name", *SCALARS, "grid", "current_dependence", "tables", "butler_volmer", "ocv",
+    *METADATA_KEYS,
+)  # fmt: skip
+GRID_KEYS = ("soc", "temp_c", "current_a")
+OCV_KEYS = ("soc", "temp_c", "ocv_v", "docv_dt_v_per_k")
 
 
-def _section(d: dict[str, Any], key: str) -> dict[str, Any]:
-    s = d.get(key)
-    if not isinstance(s, dict):
-        raise CellParameterError(f"missing section '{key}'")
-    return s
-
-
-def _from_dict(cls: type[CellParameters], d: dict[str, Any]) -> CellParameters:
+def _from_dict(cls: type[CellParameters], d: dict[str, Any], origin: str) -> CellParameters:
+    f = Fields(d, CellParameterError, origin)
+    f.reject_unknown(TOP_KEYS)
     if d.get("schema") != SCHEMA:
-        raise CellParameterError(f"field 'schema' must be '{SCHEMA}', got {d.get('schema')!r}")
-    scalars = {}
-    for k in SCALARS:
-        if k not in d:
-            raise CellParameterError(f"missing field '{k}'")
-        try:
-            scalars[k] = float(d[k])
-        except (TypeError, ValueError):
-            raise CellParameterError(f"field '{k}' must be a number, got {d[k]!r}") from None
-    grid = _section(d, "grid")
-    soc = _array(grid, "soc", "grid.", 1)
-    temp = _array(grid, "temp_c", "grid.", 1)
-    cur = _array(grid, "current_a", "grid.", 1)
-    mode = d.get("current_dependence", "table")
+        raise f.fail("schema", f"must be {SCHEMA!r}, got {d.get('schema')!r}")
+    scalars = {k: f.number(k) for k in SCALARS}
+    grid = f.section("grid")
+    grid.reject_unknown(GRID_KEYS)
+    mode = f.text("current_dependence", "table", choices=CURRENT_DEPENDENCES)
     tables: dict[str, NDArray[np.float64]] = {}
     if "tables" in d or mode == "table":
-        t = _section(d, "tables")
-        tables = {k: _array(t, k, "tables.", 3) for k in RC_NAMES}
+        t = f.section("tables")
+        t.reject_unknown(RC_NAMES)
+        tables = {k: t.array(k, 3) for k in RC_NAMES}
     bv: dict[str, NDArray[np.float64]] = {}
     if "butler_volmer" in d or mode == "butler_volmer":
-        b = _section(d, "butler_volmer")
-        bv = {k: _array(b, k, "butler_volmer.", 2) for k in BV_NAMES}
-    ocv = _section(d, "ocv")
-    known = {"schema", "name", "grid", "current_dependence", "tables", "butler_volmer", "ocv"}
-    metadata = {k: v for k, v in d.items() if k not in known and k not in SCALARS}
-    return cls(
+        b = f.section("butler_volmer")
+        b.reject_unknown(BV_NAMES)
+        bv = {k: b.array(k, 2) for k in BV_NAMES}
+    ocv = f.section("ocv")
+    ocv.reject_unknown(OCV_KEYS)
+    fields: dict[str, Any] = dict(
         name=str(d.get("name", "unnamed")),
         **scalars,
-        soc_axis=soc,
-        temp_axis_c=temp,
-        current_axis_a=cur,
+        soc_axis=grid.array("soc", 1),
+        temp_axis_c=grid.array("temp_c", 1),
+        current_axis_a=grid.array("current_a", 1),
         current_dependence=mode,
         tables=tables,
         butler_volmer=bv,
-        ocv_soc_axis=_array(ocv, "soc", "ocv.", 1),
-        ocv_temp_axis_c=_array(ocv, "temp_c", "ocv.", 1),
-        ocv_v=_array(ocv, "ocv_v", "ocv.", 2),
-        docv_dt_v_per_k=_array(ocv, "docv_dt_v_per_k", "ocv.", 1),
-        metadata=metadata,
+        ocv_soc_axis=ocv.array("soc", 1),
+        ocv_temp_axis_c=ocv.array("temp_c", 1),
+        ocv_v=ocv.array("ocv_v", 2),
+        docv_dt_v_per_k=ocv.array("docv_dt_v_per_k", 1),
+        metadata={k: d[k] for k in METADATA_KEYS if k in d},
     )
+    try:
+        return cls(**fields)
+    except CellParameterError as exc:
+        raise CellParameterError(f"{origin}: {exc}") from None
 
 
 def _increasing(name: str, a: NDArray[np.float64]) -> None:
     if len(a) < 1:
-        raise CellParameterError(f"axis '{name}' is empty")
+        raise CellParameterError(f"{name}: axis is empty")
     if len(a) > 1 and not np.all(np.diff(a) > 0):
-        raise CellParameterError(f"axis '{name}' must be strictly increasing, got {a.tolist()}")
+        raise CellParameterError(f"{name}: must be strictly increasing, got {a.tolist()}")
 
 
 def _validate(p: CellParameters) -> None:
     for k in ("capacity_ah", "mass_kg", "specific_heat_j_per_kgk", "nominal_voltage_v"):
         if not getattr(p, k) > 0:
-            raise CellParameterError(f"field '{k}' must be positive, got {getattr(p, k)}")
+            raise CellParameterError(f"{k}: must be positive, got {getattr(p, k)}")
     if not 0 < p.voltage_min_v < p.voltage_max_v:
         raise CellParameterError(
-            f"fields 'voltage_min_v' < 'voltage_max_v' required, got "
+            f"voltage_min_v, voltage_max_v: 0 < voltage_min_v < voltage_max_v required, got "
             f"{p.voltage_min_v} and {p.voltage_max_v}"
         )
     for name, axis in (
@@ -341,9 +332,9 @@ def _validate(p: CellParameters) -> None:
         ("ocv.temp_c", p.ocv_temp_axis_c),
     ):
         _increasing(name, axis)
-    if p.current_dependence not in ("table", "butler_volmer"):
+    if p.current_dependence not in CURRENT_DEPENDENCES:
         raise CellParameterError(
-            f"field 'current_dependence' must be 'table' or 'butler_volmer', "
+            f"current_dependence: must be one of {', '.join(CURRENT_DEPENDENCES)}, "
             f"got {p.current_dependence!r}"
         )
     shape3 = (len(p.soc_axis), len(p.temp_axis_c), len(p.current_axis_a))
@@ -353,24 +344,27 @@ def _validate(p: CellParameters) -> None:
         _check_table(f"butler_volmer.{k}", v, shape3[:2], allow_zero=k.endswith("ct_ohm"))
     n_soc, n_t = len(p.ocv_soc_axis), len(p.ocv_temp_axis_c)
     if p.ocv_v.shape != (n_soc, n_t):
-        raise CellParameterError(
-            f"field 'ocv.ocv_v' must have shape {(n_soc, n_t)}, got {p.ocv_v.shape}"
-        )
+        raise CellParameterError(f"ocv.ocv_v: must have shape {(n_soc, n_t)}, got {p.ocv_v.shape}")
     if p.docv_dt_v_per_k.shape != (n_soc,):
         raise CellParameterError(
-            f"field 'ocv.docv_dt_v_per_k' must have shape {(n_soc,)}, got {p.docv_dt_v_per_k.shape}"
+            f"ocv.docv_dt_v_per_k: must have shape {(n_soc,)}, got {p.docv_dt_v_per_k.shape}"
         )
     if np.any(p.ocv_v <= 0):
-        raise CellParameterError("field 'ocv.ocv_v' must be positive")
+        raise CellParameterError("ocv.ocv_v: must be positive")
+    unknown = [k for k in p.metadata if k not in METADATA_KEYS]
+    if unknown:
+        raise CellParameterError(
+            f"{unknown[0]}: unknown metadata key (known: {', '.join(METADATA_KEYS)})"
+        )
 
 
 def _check_table(name: str, v: NDArray[np.float64], shape: tuple, allow_zero: bool = False) -> None:
     if v.shape != shape:
-        raise CellParameterError(f"field '{name}' must have shape {shape}, got {v.shape}")
+        raise CellParameterError(f"{name}: must have shape {shape}, got {v.shape}")
     bad = v < 0 if allow_zero else v <= 0
     if np.any(bad):
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
         raise CellParameterError(
-            f"field '{name}' must be {'non-negative' if allow_zero else 'positive'}, "
+            f"{name}: must be {'non-negative' if allow_zero else 'positive'}, "
             f"got {v[idx]} at index {list(idx)}"
         )

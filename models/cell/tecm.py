@@ -12,7 +12,7 @@ dissipate (their own current U_k/R_k, not the terminal current); reversible = -I
 
 Thermal: lumped mass m c with convective cooling hA towards an ambient/coolant temperature
 (eq. 10-11), integrated exactly for the step's constant mean heat rate. Pack scaling follows
-DESIGN.md: cell current = pack current / parallel and the pack's thermal mass is the sum of
+docs/architecture.md: cell current = pack current / parallel and the pack's thermal mass is the sum of
 its cells', so one cell and the pack share one temperature (not the paper's eq. 9).
 
 Parameters are evaluated once per step at the start state (SOC, T) and the step's RMS
@@ -25,15 +25,30 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Literal, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..units import KELVIN
 from . import flags as fl
+from .exact_steps import (
+    affine_scan,
+    rc_heat_many,
+    rc_scan,
+    rc_step,
+    thermal_step_factors,
+    thermal_step_factors_many,
+)
 from .params import CellParameters
 
-KELVIN = 273.15
+Hold = Literal["linear", "zoh"]
+HOLDS: tuple[Hold, ...] = ("linear", "zoh")
+
+
+def _check_hold(hold: str) -> None:
+    if hold not in HOLDS:
+        raise ValueError(f"hold must be one of {', '.join(HOLDS)}, got {hold!r}")
 
 
 @dataclass(frozen=True)
@@ -118,84 +133,6 @@ class Trajectory(NamedTuple):
     flags: NDArray[np.int64]
 
 
-def _rc_step(u0: float, i0: float, i1: float, r: float, c: float, dt: float) -> tuple[float, float]:
-    """Exact RC branch update over dt for a linear current i0 -> i1.
-
-    Returns (U at end, integral of U^2 over the step). With U(t) = A e^{-t/tau} + B + K t,
-    K = R (i1 - i0)/dt, B = R i0 - K tau, A = u0 - B.
-    """
-    tau = r * c
-    a = dt / tau
-    e = math.exp(-a)
-    e1 = -math.expm1(-a)  # 1 - e^{-a}
-    k = r * (i1 - i0) / dt
-    b = r * i0 - k * tau
-    aa = u0 - b
-    u1 = u0 * e + r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
-    # integral over [0, dt] of (A e^{-t/tau} + B + K t)^2
-    int_e2 = -0.5 * tau * math.expm1(-2.0 * a)
-    int_e = tau * e1
-    int_te = tau * tau * (e1 - a * e)
-    sq = (
-        aa * aa * int_e2
-        + 2.0 * aa * b * int_e
-        + 2.0 * aa * k * int_te
-        + b * b * dt
-        + b * k * dt * dt
-        + k * k * dt * dt * dt / 3.0
-    )
-    return u1, sq
-
-
-def _rc_heat_many(u0, i0, i1, r, c, dt):
-    """Integral of U^2 over each step, vectorised (the same formula as `_rc_step`)."""
-    tau = r * c
-    a = dt / tau
-    e = np.exp(-a)
-    e1 = -np.expm1(-a)
-    k = r * (i1 - i0) / dt
-    b = r * i0 - k * tau
-    aa = u0 - b
-    return (
-        aa * aa * (-0.5 * tau * np.expm1(-2.0 * a))
-        + 2.0 * aa * b * (tau * e1)
-        + 2.0 * aa * k * (tau * tau * (e1 - a * e))
-        + b * b * dt
-        + b * k * dt * dt
-        + k * k * dt * dt * dt / 3.0
-    )
-
-
-def _thermal_step_factors(x: float) -> tuple[float, float]:
-    """Exact lumped-thermal step for x = hA dt / (m c): T1 = T_amb + (T0 - T_amb) e^{-x} + Q dt/(m c) g.
-
-    g = (1 - e^{-x}) / x, evaluated stably for small x (g -> 1: no cooling, pure heating).
-    """
-    if x < 1e-8:
-        return 1.0 - x, 1.0 - 0.5 * x
-    return math.exp(-x), -math.expm1(-x) / x
-
-
-def affine_scan(a: NDArray[np.float64], b: NDArray[np.float64], x0: float) -> NDArray[np.float64]:
-    """x[0] = x0, x[n+1] = a[n] x[n] + b[n], for all n at once (parallel prefix, log2 N passes).
-
-    Numerically as benign as the sequential loop: only products of the a's and sums occur.
-    """
-    aa = np.asarray(a, dtype=float).copy()
-    bb = np.asarray(b, dtype=float).copy()
-    shift = 1
-    n = len(aa)
-    while shift < n:
-        # compose each map with the one `shift` earlier: x -> a_i (a_j x + b_j) + b_i
-        bb[shift:] = aa[shift:] * bb[:-shift] + bb[shift:]
-        aa[shift:] = aa[shift:] * aa[:-shift]
-        shift *= 2
-    out = np.empty(n + 1)
-    out[0] = x0
-    out[1:] = aa * x0 + bb
-    return out
-
-
 class Tecm:
     """The TECM for one cell type in a pack layout, with optional convective cooling.
 
@@ -230,9 +167,6 @@ class Tecm:
         ocv = self.cell.ocv_at(state.soc, state.temp_k - KELVIN)
         return ocv - state.current_a * r0_ohm - state.u_rc1_v - state.u_rc2_v
 
-    def cell_current(self, pack_current_a: float) -> float:
-        return pack_current_a / self.pack.parallel
-
     # ------------------------------------------------------------------ scalar path
 
     def step(
@@ -242,7 +176,7 @@ class Tecm:
         dt_s: float,
         ambient_k: float,
         current_rms_a: float | None = None,
-        hold: str = "linear",
+        hold: Hold = "linear",
     ) -> TecmStep:
         """Advance one cell by dt_s to the sample `current_a` (cell current, discharge +).
 
@@ -252,7 +186,12 @@ class Tecm:
         """
         # float(): numpy scalars would make every later operation ~3x slower
         i1 = float(current_a)
-        i0 = float(state.current_a) if hold == "linear" else i1
+        if hold == "linear":
+            i0 = float(state.current_a)
+        elif hold == "zoh":
+            i0 = i1
+        else:
+            _check_hold(hold)
         if current_rms_a is None:
             ms = (i0 * i0 + i0 * i1 + i1 * i1) / 3.0
         else:
@@ -263,13 +202,13 @@ class Tecm:
         (r0, r1, r2, c1, c2), r0_end, flags = cell.rc_step_at(
             state.soc, t0 - KELVIN, math.sqrt(ms), abs(i1)
         )
-        u1, sq1 = _rc_step(state.u_rc1_v, i0, i1, r1, c1, dt_s)
-        u2, sq2 = _rc_step(state.u_rc2_v, i0, i1, r2, c2, dt_s)
+        u1, sq1 = rc_step(state.u_rc1_v, i0, i1, r1, c1, dt_s)
+        u2, sq2 = rc_step(state.u_rc2_v, i0, i1, r2, c2, dt_s)
         q_irr = r0 * ms + (sq1 / r1 + sq2 / r2) / dt_s
         q_rev = -i_mean * t0 * cell.docv_dt_at(state.soc)
         q = q_irr + q_rev
         soc = state.soc - i_mean * dt_s / self._q_as
-        decay, gain = _thermal_step_factors(self.cooling_w_per_k * dt_s / self._mc)
+        decay, gain = thermal_step_factors(self.cooling_w_per_k * dt_s / self._mc)
         temp = ambient_k + (t0 - ambient_k) * decay + q * dt_s / self._mc * gain
         v = cell.ocv_at(soc, temp - KELVIN) - i1 * r0_end - u1 - u2
         if v < cell.voltage_min_v:
@@ -287,7 +226,7 @@ class Tecm:
         dt_s: float,
         ambient_k: float,
         pack_current_rms_a: float | None = None,
-        hold: str = "linear",
+        hold: Hold = "linear",
     ) -> TecmStep:
         """`step` driven by the pack current; the result is per cell (see `pack_*`)."""
         p = self.pack.parallel
@@ -309,7 +248,7 @@ class Tecm:
         initial: TecmState,
         ambient_k: float | NDArray[np.float64],
         current_rms_a: NDArray[np.float64] | None = None,
-        hold: str = "linear",
+        hold: Hold = "linear",
         tol_k: float = 1e-11,
         max_iter: int = 60,
     ) -> Trajectory:
@@ -322,6 +261,7 @@ class Tecm:
         profile's first sample is the current at the initial instant.
         `current_rms_a[n]` (n >= 1), if given, is the RMS over the step ending at n.
         """
+        _check_hold(hold)
         t = np.asarray(time_s, dtype=float)
         i = np.asarray(current_a, dtype=float)
         n = len(t)
@@ -343,9 +283,7 @@ class Tecm:
         soc[1:] = initial.soc - np.cumsum(i_mean * dt) / self._q_as
         docv = self.cell.docv_dt_at_many(soc[:-1])
         irms = np.sqrt(ms)
-        x = self.cooling_w_per_k * dt / self._mc
-        decay = np.where(x < 1e-8, 1.0 - x, np.exp(-x))
-        gain = np.where(x < 1e-8, 1.0 - 0.5 * x, -np.expm1(-x) / np.where(x < 1e-8, 1.0, x))
+        decay, gain = thermal_step_factors_many(self.cooling_w_per_k * dt / self._mc)
 
         temp = np.full(n, initial.temp_k)
         for _ in range(max_iter):
@@ -353,10 +291,10 @@ class Tecm:
                 soc[:-1], temp[:-1] - KELVIN, irms, np.abs(i1)
             )
             r0, r1, r2, c1, c2 = params.T
-            u1 = self._rc_profile(initial.u_rc1_v, i0, i1, r1, c1, dt)
-            u2 = self._rc_profile(initial.u_rc2_v, i0, i1, r2, c2, dt)
-            sq1 = _rc_heat_many(u1[:-1], i0, i1, r1, c1, dt)
-            sq2 = _rc_heat_many(u2[:-1], i0, i1, r2, c2, dt)
+            u1 = rc_scan(initial.u_rc1_v, i0, i1, r1, r1 * c1, dt)
+            u2 = rc_scan(initial.u_rc2_v, i0, i1, r2, r2 * c2, dt)
+            sq1 = rc_heat_many(u1[:-1], i0, i1, r1, c1, dt)
+            sq2 = rc_heat_many(u2[:-1], i0, i1, r2, c2, dt)
             q_irr = r0 * ms + (sq1 / r1 + sq2 / r2) / dt
             q_rev = -i_mean * temp[:-1] * docv
             q = q_irr + q_rev
@@ -380,13 +318,3 @@ class Tecm:
         all_flags[1:] |= np.where((soc[1:] < 0) | (soc[1:] > 1), fl.SOC_RANGE, 0)
         pad = lambda x: np.concatenate([[0.0], x])  # noqa: E731
         return Trajectory(t, i, soc, u1, u2, temp, volt, pad(q), pad(q_irr), pad(q_rev), all_flags)
-
-    @staticmethod
-    def _rc_profile(u0, i0, i1, r, c, dt) -> NDArray[np.float64]:
-        """RC branch voltage at every sample: U[n+1] = e U[n] + (forced response)."""
-        tau = r * c
-        a = dt / tau
-        e = np.exp(-a)
-        e1 = -np.expm1(-a)
-        forced = r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
-        return affine_scan(e, forced, u0)

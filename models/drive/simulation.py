@@ -26,7 +26,8 @@ from typing import Protocol
 import numpy as np
 from numpy.typing import NDArray
 
-from ..cell.tecm import KELVIN, Tecm
+from ..cell.tecm import Tecm
+from ..units import KELVIN
 from .cycles import bus_route, nedc
 from .driver import DriverProfile, RoutePlanner, SpeedController, TracePlanner
 from .vehicle import KMH_PER_MPS, VehicleParameters, pack_current_a

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from ..yaml_file import read_yaml_mapping
+from ..param_file import Fields, read_yaml_mapping
 
 SCHEMA = "packtherm.vehicle/1"
 AIR_CONSTANT = 21.15  # eq. 18: C_D A u^2 / 21.15 with u in km/h gives newtons
@@ -165,43 +165,26 @@ _FRACTION = {"drivetrain_efficiency"}  # (0, 1]
 
 def vehicle_from_dict(d: dict[str, Any], origin: str = "vehicle") -> VehicleParameters:
     """Validate a parsed vehicle file; the first problem raises, naming its field."""
+    f = Fields(d, VehicleParameterError, origin)
+    f.reject_unknown(("schema", "name", "sources", *_SECTIONS))
     if d.get("schema") != SCHEMA:
-        raise VehicleParameterError(
-            f"{origin}: field 'schema' must be {SCHEMA!r}, got {d.get('schema')!r}"
-        )
+        raise f.fail("schema", f"must be {SCHEMA!r}, got {d.get('schema')!r}")
     values: dict[str, Any] = {"name": str(d.get("name", origin))}
-    for section, keys in _SECTIONS.items():
-        sec = d.get(section)
-        if not isinstance(sec, dict):
-            raise VehicleParameterError(f"{origin}: missing section '{section}'")
+    for name, keys in _SECTIONS.items():
+        section = f.section(name)
+        section.reject_unknown(keys)
         for key in keys:
-            where = f"{section}.{key}"
-            if key not in sec:
-                raise VehicleParameterError(f"{origin}: missing field '{where}'")
-            v = sec[key]
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise VehicleParameterError(
-                    f"{origin}: field '{where}' must be a number, got {v!r}"
-                )
-            if section == "pack":
-                if not isinstance(v, int) or v < 1:
-                    raise VehicleParameterError(
-                        f"{origin}: field '{where}' must be an integer >= 1, got {v!r}"
-                    )
-                values[f"pack_{key}"] = v
-                continue
-            if key in _POSITIVE and v <= 0:
-                raise VehicleParameterError(f"{origin}: field '{where}' must be > 0, got {v!r}")
-            if key in _FRACTION and not 0 < v <= 1:
-                raise VehicleParameterError(
-                    f"{origin}: field '{where}' must be in (0, 1], got {v!r}"
-                )
-            if v < 0:
-                raise VehicleParameterError(f"{origin}: field '{where}' must be >= 0, got {v!r}")
-            values[key] = float(v)
+            if name == "pack":
+                values[f"pack_{key}"] = int(section.number(key, integer=True, ge=1))
+            elif key in _POSITIVE:
+                values[key] = section.number(key, gt=0)
+            elif key in _FRACTION:
+                values[key] = section.number(key, gt=0, le=1)
+            else:
+                values[key] = section.number(key, ge=0)
     if values["rotating_mass_factor"] < 1:
-        raise VehicleParameterError(
-            f"{origin}: field 'body.rotating_mass_factor' must be >= 1, got {values['rotating_mass_factor']!r}"
+        raise f.section("body").fail(
+            "rotating_mass_factor", f"must be >= 1, got {values['rotating_mass_factor']!r}"
         )
     return VehicleParameters(**values)
 

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cell.params import CellParameters
-from ..cell.tecm import KELVIN
+from ..units import KELVIN
 
 DEFAULT_STEP_K = 2.5
 

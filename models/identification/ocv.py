@@ -18,7 +18,9 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import NDArray
 
-from .level_fit import LevelFit, Run, rc_scan
+from ..cell.exact_steps import rc_scan
+from .level_fit import LevelFit
+from .segments import Run
 
 RcLookup = Callable[[NDArray, NDArray, NDArray], NDArray]  # (soc, temp_c, |I|) -> (N, 5)
 

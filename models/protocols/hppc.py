@@ -19,19 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-from numpy.typing import NDArray
-
-
-@dataclass(frozen=True)
-class Segment:
-    """A constant-current stretch of the schedule."""
-
-    duration_s: float
-    current_a: float
-    kind: str  # "charge", "rest", "pulse_discharge", "pulse_charge", "soc_step"
-    soc_level: float  # the nominal SOC level this segment belongs to
-    c_rate: float = 0.0
+from .schedule import Segment
 
 
 @dataclass(frozen=True)
@@ -57,21 +45,20 @@ class HppcProtocol:
     def segments(self, capacity_ah: float) -> list[Segment]:
         """The whole schedule for a cell of `capacity_ah`."""
         one_c = capacity_ah  # A
-        top = self.soc_levels[0]
-        segs = [Segment(self.start_rest_s, 0.0, "rest", top)]  # the log opens at rest
+        segs = [Segment(self.start_rest_s, 0.0, "rest")]  # the log opens at rest
         if self.top_charge_soc > 0:
             rate = self.top_charge_c_rate
             duration = self.top_charge_soc * 3600.0 / rate
-            segs.append(Segment(duration, -rate * one_c, "charge", top, rate))
-        segs.append(Segment(self.initial_rest_s, 0.0, "rest", top))
+            segs.append(Segment(duration, -rate * one_c, "charge", rate))
+        segs.append(Segment(self.initial_rest_s, 0.0, "rest"))
         for n, level in enumerate(self.soc_levels):
             pulses = []
             for rate in self.c_rates:
-                pulses.append(Segment(self.pulse_s, rate * one_c, "pulse_discharge", level, rate))
-                pulses.append(Segment(self.pulse_rest_s, 0.0, "rest", level))
+                pulses.append(Segment(self.pulse_s, rate * one_c, "pulse_discharge", rate))
+                pulses.append(Segment(self.pulse_rest_s, 0.0, "rest"))
                 if level < 1.0:
-                    pulses.append(Segment(self.pulse_s, -rate * one_c, "pulse_charge", level, rate))
-                    pulses.append(Segment(self.pulse_rest_s, 0.0, "rest", level))
+                    pulses.append(Segment(self.pulse_s, -rate * one_c, "pulse_charge", rate))
+                    pulses.append(Segment(self.pulse_rest_s, 0.0, "rest"))
             segs += pulses
             if n + 1 < len(self.soc_levels):
                 # to the next nominal level, counting the charge the pulses removed (the
@@ -80,37 +67,6 @@ class HppcProtocol:
                 step_soc = level - self.soc_levels[n + 1] - pulse_soc
                 duration = step_soc * 3600.0 / self.soc_step_c_rate
                 current = self.soc_step_c_rate * one_c
-                segs.append(Segment(duration, current, "soc_step", level, self.soc_step_c_rate))
-                segs.append(Segment(self.relax_s, 0.0, "rest", self.soc_levels[n + 1]))
+                segs.append(Segment(duration, current, "soc_step", self.soc_step_c_rate))
+                segs.append(Segment(self.relax_s, 0.0, "rest"))
         return segs
-
-
-def segment_edges_s(segments: list[Segment]) -> NDArray[np.float64]:
-    """Start times of every segment plus the end time of the last (len = n + 1)."""
-    return np.concatenate([[0.0], np.cumsum([s.duration_s for s in segments])])
-
-
-def sample_schedule(
-    segments: list[Segment], dt_s: float = 1.0
-) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int64]]:
-    """Sample the schedule at `dt_s`, with each current step kept sharp.
-
-    Returns (time_s, current_a, segment_index). Each segment boundary appears twice, once
-    with the old and once with the new current, 1 ms apart, so a linear-hold model sees a
-    step (as a lab logger sampling fast around the edge would) rather than a ramp.
-    """
-    edges = segment_edges_s(segments)
-    times: list[NDArray[np.float64]] = []
-    currents: list[NDArray[np.float64]] = []
-    index: list[NDArray[np.int64]] = []
-    for k, seg in enumerate(segments):
-        start, end = edges[k], edges[k + 1]
-        t = np.arange(start, end, dt_s)
-        t = np.concatenate([t, [end - 1e-3]]) if end - t[-1] > 1e-3 else t
-        times.append(t)
-        currents.append(np.full(len(t), seg.current_a))
-        index.append(np.full(len(t), k, dtype=np.int64))
-    times.append(np.array([edges[-1]]))
-    currents.append(np.array([segments[-1].current_a]))
-    index.append(np.array([len(segments) - 1], dtype=np.int64))
-    return np.concatenate(times), np.concatenate(currents), np.concatenate(index)

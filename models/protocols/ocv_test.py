@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .hppc import Segment
+from .schedule import Segment
 
 
 @dataclass(frozen=True)
@@ -35,8 +35,8 @@ class OcvTestProtocol:
         sweep_s = (1.0 - self.soc_min) * 3600.0 / self.c_rate
         current = self.c_rate * capacity_ah
         return [
-            Segment(self.initial_rest_s, 0.0, "rest", 1.0),
-            Segment(sweep_s, current, "ocv_discharge", 1.0, self.c_rate),
-            Segment(self.rest_s, 0.0, "rest", self.soc_min),
-            Segment(sweep_s, -current, "ocv_charge", self.soc_min, self.c_rate),
+            Segment(self.initial_rest_s, 0.0, "rest"),
+            Segment(sweep_s, current, "ocv_discharge", self.c_rate),
+            Segment(self.rest_s, 0.0, "rest"),
+            Segment(sweep_s, -current, "ocv_charge", self.c_rate),
         ]

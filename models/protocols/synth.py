@@ -2,7 +2,7 @@
 
 The HPPC schedule (`HppcProtocol`) is sampled with sharp current steps and run through
 `Tecm.simulate` (linear hold) from a rested cell at the first SOC level, so the log has
-exactly the columns and conventions of a lab HPPC CSV (DESIGN.md): cell current with
+exactly the columns and conventions of a lab HPPC CSV (docs/architecture.md): cell current with
 discharge positive, terminal voltage, cell temperature, ambient, SOC in percent.
 """
 
@@ -12,8 +12,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cell.params import CellParameters
-from ..cell.tecm import KELVIN, PackLayout, Tecm
-from .hppc import HppcProtocol, Segment, sample_schedule
+from ..cell.tecm import PackLayout, Tecm
+from ..units import KELVIN
+from .hppc import HppcProtocol
+from .hppc_log import HppcLog
+from .schedule import Segment, sample_schedule
 
 
 def synthesize_hppc(
@@ -49,11 +52,13 @@ def synthesize_log(
     tecm = Tecm(cell, PackLayout(1, 1), cooling_w_per_k)
     start = tecm.rest_state(soc0, ambient_c)
     traj = tecm.simulate(time_s, current_a, start, ambient_c + KELVIN, hold="linear")
-    return {
-        "time_s": time_s,
-        "current_a": current_a,
-        "voltage_v": traj.voltage_v,
-        "temp_c": traj.temp_k - KELVIN,
-        "ambient_c": np.full(len(time_s), float(ambient_c)),
-        "soc_pct": traj.soc * 100.0,
-    }
+    log = HppcLog(
+        name="tecm",
+        time_s=time_s,
+        current_a=current_a,
+        voltage_v=traj.voltage_v,
+        temp_c=traj.temp_k - KELVIN,
+        ambient_c=np.full(len(time_s), float(ambient_c)),
+        soc_pct=traj.soc * 100.0,
+    )
+    return log.to_table()

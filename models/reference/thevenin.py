@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 HUGE_JIG_THERMAL_MASS_J_PER_K = 1e12
 
 
-def _dissipative_rc_element(pybamm: Any) -> type:
+def _dissipative_rc_element() -> type:
     """PyBaMM's RC element with Q_irr = U^2 / R (the resistor's dissipation)."""
     from pybamm.models.submodels.equivalent_circuit_elements.rc_element import RCElement
 
@@ -71,7 +71,7 @@ def build_thevenin(
     import pybamm
 
     model = pybamm.equivalent_circuit.Thevenin(options={"number of rc elements": 2}, build=False)
-    rc = _dissipative_rc_element(pybamm)
+    rc = _dissipative_rc_element()
     for n in (1, 2):
         key = f"Element-{n} (RC)"
         if key not in model.submodels:

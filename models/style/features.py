@@ -6,7 +6,7 @@ a <= -threshold, otherwise *gentle* (Table 3, both bounds inclusive). The paper 
 `BUS` and `CAR` below.
 
 The seven behaviour variables, in the paper's order (Table 10), over a set of samples.
-Every sample weighs the same, so the logs are expected at a uniform rate (DESIGN.md:
+Every sample weighs the same, so the logs are expected at a uniform rate (docs/architecture.md:
 1 Hz); then a sample mean is a time mean.
 
 - ``mean_speed_kmh``: mean speed over all samples, stops included.

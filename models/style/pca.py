@@ -77,12 +77,6 @@ class PcaResult:
         return ((x - self.mean) / self.std) @ self.eigenvectors
 
 
-def correlation_matrix(data: ArrayLike, variables: Sequence[str]) -> NDArray[np.float64]:
-    """Pearson correlation of the columns, checked: enough finite rows, no constant column."""
-    x = _check_data(data, variables)
-    return np.corrcoef(x, rowvar=False)
-
-
 def principal_components(data: ArrayLike, variables: Sequence[str]) -> PcaResult:
     """PCA, Kaiser count, KMO and Bartlett's test of the rows of `data` (module docstring)."""
     x = _check_data(data, variables)

@@ -1,6 +1,6 @@
 """`packtherm identify HPPC.csv [...] --out cell.yaml [--report DIR]`: TECM parameters from HPPC logs.
 
-One log per ambient temperature (HPPC CSV of DESIGN.md). Writes a cell-parameter file in
+One log per ambient temperature (HPPC CSV: time_s,current_a,voltage_v,temp_c,ambient_c,soc_pct). Writes a cell-parameter file in
 the format of `models/cell_params.py` with its provenance (command, data files and their
 SHA-256, date); `--report DIR` adds report.json (every pulse's fit, R^2 and RMSE, failed
 pulses, filled nodes, OCV points) and PNGs: R0, R1, R2, C1, C2 against SOC for each
@@ -28,11 +28,11 @@ from packtherm.models.cell.params import (
     save_cell_parameters,
 )
 from packtherm.models.identification.identify import (
-    HppcLog,
     Identification,
     IdentificationError,
     identify_cell,
 )
+from packtherm.models.protocols.hppc_log import HppcLog
 
 from ..errors import UserError
 

@@ -14,15 +14,14 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log
+from packtherm.models.cell.accuracy import compare, error_metrics
 from packtherm.models.cell.params import load_cell_parameters
-from packtherm.models.cell.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.cell.tecm import PackLayout, Tecm
 
 from ..errors import UserError
 
@@ -31,7 +30,7 @@ DEFAULT_CELL = "cells/lfp-20ah.yaml"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("validate", help="compare the TECM with measured drive logs")
-    p.add_argument("drives", nargs="+", metavar="DRIVE.csv", help="drive logs (DESIGN.md format)")
+    p.add_argument("drives", nargs="+", metavar="DRIVE.csv", help="drive logs (drive-log CSV)")
     p.add_argument("--cell", help=f"cell YAML (default: bundled {DEFAULT_CELL})")
     p.add_argument("--pack", default="160S20P", help="pack layout, e.g. 160S20P (default)")
     p.add_argument(
@@ -40,37 +39,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     )  # fmt: skip
     p.add_argument("--out", required=True, metavar="DIR", help="directory for report.json and PNGs")
     p.set_defaults(func=run)
-
-
-def compare(
-    tecm: Tecm, log: dict[str, NDArray[np.float64]]
-) -> tuple[dict[str, float], NDArray[np.float64], NDArray[np.float64]]:
-    """Metrics of one drive log, and the model's cell voltage and temperature (degC)."""
-    pack = tecm.pack
-    start = tecm.rest_state(float(log["soc_pct"][0]) / 100.0, float(log["temp_c"][0]))
-    traj = tecm.simulate(
-        log["time_s"], log["current_a"] / pack.parallel, start, log["ambient_c"] + KELVIN
-    )
-    v_meas = log["voltage_v"] / pack.series
-    v_err = traj.voltage_v - v_meas
-    t_model = traj.temp_k - KELVIN
-    t_err = t_model - log["temp_c"]
-    metrics = error_metrics(v_err, t_err, float(np.max(log["temp_c"]) - log["temp_c"][0]))
-    return metrics, traj.voltage_v, t_model
-
-
-def error_metrics(v_err: np.ndarray, t_err: np.ndarray, temp_rise_k: float) -> dict[str, Any]:
-    """MAE, RMSE and max |error| of cell voltage (V) and temperature (K)."""
-    return {
-        "samples": len(v_err),
-        "voltage_mae_v": float(np.mean(np.abs(v_err))),
-        "voltage_rmse_v": float(np.sqrt(np.mean(v_err**2))),
-        "voltage_max_abs_v": float(np.max(np.abs(v_err))),
-        "temp_mae_k": float(np.mean(np.abs(t_err))),
-        "temp_rmse_k": float(np.sqrt(np.mean(t_err**2))),
-        "temp_max_abs_k": float(np.max(np.abs(t_err))),
-        "temp_rise_k": temp_rise_k,
-    }
 
 
 def run(args: argparse.Namespace) -> int:

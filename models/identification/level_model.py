@@ -1,0 +1,130 @@
+"""One SOC level's fit problem: the samples the TECM's exact 2-RC equations run through and
+the terminal voltage they give for a parameter set (the model behind `level_fit`).
+
+The scan covers the level's relaxation (log-spaced samples) and every sample from the
+rested instant on, with the current linear over each step (as `Tecm`). Within the level,
+OCV = OCV0 + k- (s - s0)- + k+ (s - s0)+ + theta (T - T0), and the parameters follow
+common relative slopes in SOC (gamma for R0/R1, beta1/beta2 for the time constants) and
+temperature (alpha0 for R0, alpha for the fast branch, alpha2 for the slow one), measured
+from each pulse's own SOC and temperature. With a `SlowHistory`, the slow branch's voltage
+entering the relaxation is simulated from rest through the level above's pulses and the
+SOC step instead of being a free amplitude.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cell.exact_steps import rc_scan
+
+# Level parameters a problem may leave out, and their value when it does.
+SLOPE_DEFAULTS: Mapping[str, float] = dict.fromkeys(
+    ("k_below", "k_above", "beta1", "beta2", "gamma", "theta", "alpha", "alpha2", "alpha0"), 0.0
+)
+
+
+@dataclass(frozen=True)
+class SlowHistory:
+    """The steps from where the slow branch was last at rest to the relaxation's start.
+
+    Per step a weight w mixes the level above's R2 and tau2 into this level's:
+    value = (1 - w) * this level's + w * the level above's (`history_profile`).
+    """
+
+    i0: NDArray[np.float64]
+    i1: NDArray[np.float64]
+    dt: NDArray[np.float64]
+    d_temp: NDArray[np.float64]  # cell temperature relative to the rested instant
+    weight: NDArray[np.float64] | float
+    r2_above_ohm: float
+    tau2_above_s: float
+
+
+@dataclass(frozen=True)
+class LevelProblem:
+    """Arrays over the scan's samples idx (steps n -> n+1); see the module docstring."""
+
+    idx: NDArray[np.int64]
+    keep: NDArray[np.bool_]  # residual samples idx[1:] that count
+    i_idx: NDArray[np.float64]  # current at each sample
+    i0: NDArray[np.float64]  # current at each step's start
+    i1: NDArray[np.float64]  # and end
+    dt: NDArray[np.float64]
+    rest: NDArray[np.bool_]  # step outside every pulse
+    pulse_of_step: NDArray[np.int64]  # pulse of each step (0 in rests)
+    s_idx: NDArray[np.float64]  # SOC relative to the rested SOC, per sample
+    s_step: NDArray[np.float64]  # per step
+    temp_idx: NDArray[np.float64]  # temperature relative to the rested instant, per sample
+    temp_step: NDArray[np.float64]  # per step
+    s_mid_step: NDArray[np.float64]  # SOC of the step's pulse (its mean)
+    t_mid_step: NDArray[np.float64]  # temperature of the step's pulse
+    r0_samples: NDArray[np.float64]  # each pulse's edge R0 over its samples, 0 elsewhere
+    s_r0: NDArray[np.float64]  # SOC at which the TECM evaluates each sample's R0
+    t_r0: NDArray[np.float64]
+    s_end_samples: NDArray[np.float64]  # SOC and temperature where each edge R0 was seen
+    t_end_samples: NDArray[np.float64]
+    n_pulses: int
+    history: SlowHistory | None
+
+    def pulse_rows(self, x: NDArray[np.float64], first: int) -> NDArray[np.float64]:
+        """(R1, tau1) of each pulse, shape (n_pulses, 2), from the solver's vector whose
+        entry `first` is the first pulse's R1 (then its tau1, the next pulse's R1, ...)."""
+        return x[first:].reshape(self.n_pulses, 2)
+
+    def simulate(
+        self, d: Mapping[str, float], pp: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Terminal voltage, U1 and U2 at every sample for level parameters `d` and the
+        pulses' (R1, tau1) rows `pp`."""
+        km, kp = d["k_below"], d["k_above"]
+        th, al = d["theta"], d["alpha"]
+        sr = self.s_idx
+        ocv = d["ocv0"] + km * np.minimum(sr, 0.0) + kp * np.maximum(sr, 0.0) + th * self.temp_idx
+        c, s_step = self.pulse_of_step, self.s_step
+        t1r, t2r = d["tau1r"], d["tau2r"]
+        ft = 1.0 + al * self.temp_step  # temperature factor of each step
+        tau1 = ft * np.where(
+            self.rest,
+            t1r * (1.0 + d["beta1"] * s_step),
+            pp[c, 1] * _linear(d["beta1"], s_step, self.s_mid_step) / (1.0 + al * self.t_mid_step),
+        )
+        r1 = np.where(
+            self.rest,
+            0.0,
+            pp[c, 0]
+            * _linear(d["gamma"], s_step, self.s_mid_step)
+            * ft
+            / (1.0 + al * self.t_mid_step),
+        )
+        tau2 = t2r * (1.0 + d["beta2"] * s_step) * (1.0 + d["alpha2"] * self.temp_step)
+        r2 = np.where(self.rest, 0.0, tau2 / d["c2"])
+        u1 = rc_scan(d["u10"], self.i0, self.i1, r1, tau1, self.dt)
+        u2 = rc_scan(self._u2_entering(d), self.i0, self.i1, r2, tau2, self.dt)
+        # the TECM evaluates R0 at the SOC of the step's start
+        r0 = (
+            self.r0_samples
+            * _linear(d["gamma"], self.s_r0, self.s_end_samples)
+            * _linear(d["alpha0"], self.t_r0, self.t_end_samples)
+        )
+        return ocv - self.i_idx * r0 - u1 - u2, u1, u2
+
+    def _u2_entering(self, d: Mapping[str, float]) -> float:
+        """U2 at the scan's start: free (`u20`), or charged from rest by the history."""
+        h = self.history
+        if h is None:
+            return d["u20"]
+        t2r = d["tau2r"]
+        l_ft = 1.0 + d["alpha2"] * h.d_temp
+        r2_h = ((1.0 - h.weight) * (t2r / d["c2"]) + h.weight * h.r2_above_ohm) * l_ft
+        tau2_h = ((1.0 - h.weight) * t2r + h.weight * h.tau2_above_s) * l_ft
+        return rc_scan(0.0, h.i0, h.i1, r2_h, tau2_h, h.dt)[-1]
+
+
+def _linear(slope: float, s, s_ref):
+    """f(s)/f(s_ref) for f = 1 + slope * s linear in SOC (s relative to the rested SOC):
+    a parameter known at s_ref, following the level's common relative SOC slope."""
+    return (1.0 + slope * s) / (1.0 + slope * s_ref)

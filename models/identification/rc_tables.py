@@ -1,0 +1,123 @@
+"""The identified pulses as parameter tables: the grid's axes, RC tables over SOC x T x |I|,
+and the Butler-Volmer current dependence per SOC x T.
+
+Pulses are grouped by |current| into the current axis (within 5 %) and the levels' rested
+SOC into the SOC axis (within 1 % SOC); each parameter is mapped onto the grid through the
+TECM's own interpolation at each pulse's real SOC and temperature (`grid.fit_grid`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..cell.params import RC_NAMES
+from .grid import fit_butler_volmer, fit_grid
+from .level_fit import PulseFit
+from .log_fit import LogFits
+from .segments import IdentificationError
+
+CURRENT_CLUSTER = 0.05  # pulse currents within 5 % form one current-axis value
+SOC_CLUSTER = 0.01  # rested SOCs within 1 % SOC are one grid level
+
+
+@dataclass(frozen=True)
+class GridAxes:
+    """The identified grid and every pulse with the log it came from."""
+
+    soc: NDArray[np.float64]
+    temp_c: NDArray[np.float64]
+    current_a: NDArray[np.float64]
+    pulses: list[tuple[LogFits, PulseFit]]
+
+    def current_class(self, p: PulseFit) -> int:
+        """Index of the current-axis value a pulse belongs to."""
+        return int(np.argmin(np.abs(self.current_a - abs(p.current_a))))
+
+
+def grid_axes(per_log: Sequence[LogFits]) -> GridAxes:
+    """Axes from the fitted logs: grid temperatures, clustered currents and SOC levels."""
+    temps = np.array(sorted({pl.temp_c for pl in per_log}))
+    pulses = [(pl, p) for pl in per_log for f in pl.fits for p in f.pulses]
+    currents = _cluster([abs(p.current_a) for _, p in pulses], CURRENT_CLUSTER, True)
+    soc_axis = np.round(
+        _cluster([f.soc0 for pl in per_log for f in pl.fits], SOC_CLUSTER, False), 6
+    )
+    return GridAxes(soc_axis, temps, currents, pulses)
+
+
+def rc_tables(
+    axes: GridAxes,
+) -> tuple[dict[str, NDArray[np.float64]], list[dict[str, Any]]]:
+    """R0, R1, R2, C1, C2 on (SOC, T, |I|) and the nodes filled by interpolation."""
+    shape = (len(axes.soc), len(axes.temp_c), len(axes.current_a))
+    tables = {k: np.empty(shape) for k in RC_NAMES}
+    filled_nodes: list[dict[str, Any]] = []
+    for c in range(len(axes.current_a)):
+        ok = [p for _, p in axes.pulses if p.ok and axes.current_class(p) == c]
+        if not ok:
+            raise IdentificationError(f"no usable pulse at {axes.current_a[c]:.3g} A")
+        for key in RC_NAMES:
+            # where the slow branch vanished (R2 ~ 0), its C2 (~ the bound) is meaningless:
+            # that node's C2 comes from its neighbours, or R2 x C2 interpolated between it
+            # and them would give a slow branch of hours
+            use = [p for p in ok if not (key == "c2_f" and p.slow_branch_vanished)]
+            s_obs = np.array([p.soc_r0 if key == "r0_ohm" else p.soc for p in use])
+            t_obs = np.array([p.temp_r0_c if key == "r0_ohm" else p.temp_c for p in use])
+            vals = np.array([getattr(p, key) for p in use])
+            try:
+                grid, filled = fit_grid(axes.soc, axes.temp_c, s_obs, t_obs, vals)
+            except ValueError as exc:
+                raise IdentificationError(f"{axes.current_a[c]:.3g} A, {key}: {exc}") from None
+            tables[key][:, :, c] = grid
+            for a, b in zip(*np.nonzero(filled), strict=True):
+                filled_nodes.append(
+                    {"parameter": key, "soc": float(axes.soc[a]), "temp_c": float(axes.temp_c[b]),
+                     "current_a": float(axes.current_a[c])}
+                )  # fmt: skip
+    if any(np.any(v <= 0) for v in tables.values()):
+        bad = next(k for k, v in tables.items() if np.any(v <= 0))
+        raise IdentificationError(f"identified {bad} is not positive everywhere")
+    return tables, filled_nodes
+
+
+def butler_volmer_tables(
+    axes: GridAxes, tables: dict[str, NDArray[np.float64]]
+) -> tuple[dict[str, NDArray[np.float64]], dict[str, float]]:
+    """Butler-Volmer (R_inf, R_ct, I_ref) per SOC x T for R0, R1, R2 fitted to the tables'
+    current dependence, C1 and C2 as the mean over current; and the worst relative
+    residual of each resistance's fit."""
+    bv: dict[str, NDArray[np.float64]] = {}
+    residual: dict[str, float] = {}
+    n_soc, n_temp = len(axes.soc), len(axes.temp_c)
+    for r in ("r0", "r1", "r2"):
+        inf_, ct, iref = (np.empty((n_soc, n_temp)) for _ in range(3))
+        worst = 0.0
+        for a in range(n_soc):
+            for b in range(n_temp):
+                (inf_[a, b], ct[a, b], iref[a, b]), res = fit_butler_volmer(
+                    axes.current_a, tables[f"{r}_ohm"][a, b, :]
+                )
+                worst = max(worst, res)
+        bv[f"{r}_inf_ohm"], bv[f"{r}_ct_ohm"], bv[f"{r}_iref_a"] = inf_, ct, iref
+        residual[f"{r}_ohm"] = worst
+    for cap in ("c1_f", "c2_f"):
+        bv[cap] = tables[cap].mean(axis=2)
+    return bv, residual
+
+
+def _cluster(values: Sequence[float], tol: float, relative: bool) -> NDArray[np.float64]:
+    """Sorted cluster centres of `values` (gaps larger than tol, or tol * value, split)."""
+    xs = np.sort(np.asarray(values, dtype=float))
+    groups = [[xs[0]]]
+    for x in xs[1:]:
+        ref = groups[-1][-1]
+        if x - ref > (tol * abs(ref) if relative else tol):
+            groups.append([x])
+        else:
+            groups[-1].append(x)
+    return np.array([float(np.mean(g)) for g in groups])

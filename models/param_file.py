@@ -1,0 +1,133 @@
+"""Reading validated parameter and configuration files, one field at a time.
+
+`read_yaml_mapping` turns a YAML file into its top-level mapping; `Fields` then reads each
+field and names any problem by the file and the field's dotted path, on one line:
+``cell.yaml: grid.soc: must be strictly increasing, got [...]``. The error type is the
+caller's (each file kind has its own), so a command can tell whose input was wrong.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+_REQUIRED = object()
+
+
+def read_yaml_mapping(path: str | Path, error: type[Exception]) -> dict[str, Any]:
+    """The top-level mapping of a YAML file; unreadable, invalid or non-mapping -> `error`.
+
+    The message names the file (and the line of a YAML syntax error) on one line.
+    """
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a text file") from None
+    try:
+        doc = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        where = f" line {mark.line + 1}:" if mark is not None else ""
+        raise error(f"{path}:{where} not valid YAML") from None
+    if not isinstance(doc, dict):
+        raise error(f"{path}: expected a mapping at top level")
+    return doc
+
+
+class Fields:
+    """A mapping read field by field; errors name `origin` and the field's dotted path."""
+
+    def __init__(self, doc: Any, error: type[Exception], origin: str, path: str = "") -> None:
+        self.error = error
+        self.origin = origin
+        self.path = path
+        if not isinstance(doc, Mapping):
+            where = path or "top level"
+            raise error(f"{origin}: {where}: must be a mapping, got {doc!r}")
+        self.doc = doc
+
+    def where(self, key: str) -> str:
+        """The dotted path of `key` in this mapping."""
+        return f"{self.path}.{key}" if self.path else key
+
+    def fail(self, key: str, message: str) -> Exception:
+        """The error for `key` (to raise)."""
+        return self.error(f"{self.origin}: {self.where(key)}: {message}")
+
+    def has(self, key: str) -> bool:
+        return key in self.doc
+
+    def raw(self, key: str, default: Any = _REQUIRED) -> Any:
+        """The value as parsed; a missing required key is an error."""
+        if key in self.doc:
+            return self.doc[key]
+        if default is _REQUIRED:
+            raise self.fail(key, "missing")
+        return default
+
+    def section(self, key: str, default: Any = _REQUIRED) -> Fields:
+        """A nested mapping, read the same way."""
+        return Fields(self.raw(key, default), self.error, self.origin, self.where(key))
+
+    def reject_unknown(self, known: Iterable[str]) -> None:
+        """An error for the first key that is not in `known`, listing the known ones."""
+        allowed = list(known)
+        for key in self.doc:
+            if key not in allowed:
+                raise self.fail(str(key), f"unknown key (known: {', '.join(allowed)})")
+
+    def number(
+        self,
+        key: str,
+        default: Any = _REQUIRED,
+        *,
+        gt: float | None = None,
+        ge: float | None = None,
+        le: float | None = None,
+        integer: bool = False,
+    ) -> float:
+        """A finite number (an int with `integer`), optionally bounded: > gt, >= ge, <= le."""
+        v = self.raw(key, default)
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.fail(key, f"must be a finite number, got {v!r}")
+        if integer and not isinstance(v, int):
+            raise self.fail(key, f"must be an integer, got {v!r}")
+        if gt is not None and not v > gt:
+            raise self.fail(key, f"must be > {gt:g}, got {v!r}")
+        if ge is not None and not v >= ge:
+            raise self.fail(key, f"must be >= {ge:g}, got {v!r}")
+        if le is not None and not v <= le:
+            raise self.fail(key, f"must be <= {le:g}, got {v!r}")
+        return v if integer else float(v)
+
+    def text(self, key: str, default: Any = _REQUIRED, choices: Iterable[str] | None = None) -> str:
+        """A non-empty string, optionally one of `choices`."""
+        v = self.raw(key, default)
+        options = None if choices is None else list(choices)
+        if options is not None and v not in options:
+            raise self.fail(key, f"must be one of {', '.join(options)}, got {v!r}")
+        if not isinstance(v, str) or not v.strip():
+            raise self.fail(key, f"must be a non-empty string, got {v!r}")
+        return v
+
+    def array(self, key: str, ndim: int) -> NDArray[np.float64]:
+        """A finite numeric array of `ndim` dimensions."""
+        v = self.raw(key)
+        try:
+            a = np.asarray(v, dtype=float)
+        except (TypeError, ValueError):
+            raise self.fail(key, "must be a numeric array") from None
+        if a.ndim != ndim:
+            raise self.fail(key, f"must have {ndim} dimension(s), got {a.ndim}")
+        if not np.all(np.isfinite(a)):
+            raise self.fail(key, "contains NaN or infinity")
+        return a

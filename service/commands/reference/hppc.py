@@ -1,0 +1,57 @@
+"""`packtherm reference hppc`: the HPPC test of `packtherm.models.protocols.hppc` on the
+physics cell at one ambient temperature, written as an HPPC CSV."""
+
+from __future__ import annotations
+
+import argparse
+
+from packtherm.drivers.csv_log import write_hppc_log
+from packtherm.models.protocols.hppc import HppcProtocol
+from packtherm.models.reference import dfn
+from packtherm.models.reference import parameters as ref
+
+from .common import (
+    add_ambient_option,
+    add_common_options,
+    check_ambient,
+    check_cooling,
+    excursions,
+    out_path,
+    require_pybamm,
+    solve_cached,
+)
+
+
+def register(rsub: argparse._SubParsersAction) -> None:
+    h = rsub.add_parser("hppc", help="HPPC test of one cell at one ambient temperature")
+    add_ambient_option(h)
+    h.add_argument("--out", required=True, metavar="FILE.csv", help="HPPC CSV to write")
+    add_common_options(h)
+    h.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    require_pybamm()
+    check_cooling(args.cooling)
+    check_ambient(args.ambient)
+    out = out_path(args.out)
+    solved = solve_cached(
+        args,
+        out,
+        {"what": "hppc", "protocol": repr(HppcProtocol()), "ambient_c": args.ambient,
+         "cooling_w_per_k": args.cooling},
+        lambda: dfn.run_hppc(args.ambient, args.cooling, args.model),
+        f"HPPC at {args.ambient:g} degC",
+        lambda run: (write_hppc_log, run.hppc_log(str(out)).to_table()),
+    )  # fmt: skip
+    if solved is None:
+        return 0
+    run, seconds = solved
+    print(
+        f"{out}: {run.model} HPPC at {args.ambient:g} degC, hA {args.cooling:g} W/K, "
+        f"{run.time_s[-1] / 3600:.2f} h in {seconds:.1f} s; "
+        f"{run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V "
+        f"({excursions(run.voltage_v)} samples outside {ref.VOLTAGE_MIN_V}-{ref.VOLTAGE_MAX_V} V), "
+        f"{run.temp_c.min():.2f}-{run.temp_c.max():.2f} degC, final SOC {run.soc[-1]:.3f}"
+    )
+    return 0
