@@ -26,6 +26,8 @@ DRIVES = (  # file, pack, cooling hA per cell (W/K)
     ("ref_nedc-15c.csv.gz", "160S20P", 0.0),
 )
 
+pytestmark = pytest.mark.slow
+
 
 @pytest.fixture(scope="module")
 def identified(tmp_path_factory) -> Path:

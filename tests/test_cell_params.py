@@ -17,6 +17,7 @@ from packtherm.models.cell.params import (
     load_cell_parameters,
     save_cell_parameters,
 )
+from packtherm.service.cli import COMMANDS, build_parser
 
 DEFAULT = bundled("cells/lfp-20ah.yaml")
 
@@ -123,4 +124,14 @@ def test_cli_version_and_help():
     helptext = subprocess.run(
         [sys.executable, "-m", "packtherm.service.cli", "--help"], capture_output=True, text=True
     )
-    assert helptext.returncode == 0 and "cell" in helptext.stdout
+    assert helptext.returncode == 0
+    listed = " ".join(helptext.stdout.split("COMMAND", 2)[2].split())
+    helps = {a.dest: a.help for a in build_parser()._subparsers._group_actions[0]._choices_actions}
+    for name in COMMANDS:  # every subcommand is listed with its own help
+        assert name in listed and " ".join(helps[name].split())[:40] in listed, name
+        sub = subprocess.run(
+            [sys.executable, "-m", "packtherm.service.cli", name, "--help"],
+            capture_output=True,
+            text=True,
+        )
+        assert sub.returncode == 0 and sub.stdout.startswith(f"usage: packtherm {name}"), name

@@ -14,7 +14,10 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
+import pytest
 from vcan_vm import REPO_ROOT, vcan_vm
+
+pytestmark = pytest.mark.vm
 
 __all__ = ["vcan_vm"]
 

@@ -30,7 +30,7 @@ def default_cell() -> CellParameters:
 def table_cell(base: CellParameters) -> CellParameters:
     """A table-mode truth with irregular values (seeded): R0, R1, C1 scaled by a random
     factor per T x |I| node, R2 and C2 per T (the slow branch's current dependence is not
-    identifiable from 10 s pulses, see identify_pulses); the SOC shape is the default's."""
+    identifiable from 10 s pulses, see identification.level_fit); the SOC shape is the default's."""
     rng = np.random.default_rng(7)
     t = {k: np.array(v, dtype=float) for k, v in base.tables.items()}
     for k in ("r0_ohm", "r1_ohm", "c1_f"):
@@ -63,6 +63,7 @@ def identify_synthetic(truth: CellParameters, temps, mode: str, cooling=THERMOST
     return identify_cell(logs, truth, mode)
 
 
+@pytest.mark.slow
 def test_round_trip_table_mode(default_cell):
     truth = table_cell(default_cell)
     result = identify_synthetic(truth, (25.0, 35.0), "table")
@@ -80,12 +81,13 @@ def test_round_trip_table_mode(default_cell):
     assert np.allclose(result.cell.docv_dt_at_many(soc), truth.docv_dt_at_many(soc), atol=5e-6)
 
 
+@pytest.mark.slow
 def test_round_trip_butler_volmer_default_set(default_cell):
     # a chamber, not an ideal thermostat: hA 5 W/K, the cell warms by up to ~0.8 K
     result = identify_synthetic(default_cell, (15.0, 35.0), "butler_volmer", cooling=5.0)
     found = result.cell
     assert found.current_dependence == "butler_volmer"
-    # R2 is compared with the truth's R2 at rest (relaxation), see identify_pulses
+    # R2 is compared with the truth's R2 at rest (relaxation), see identification.level_fit
     soc = found.soc_axis
     err = relative_errors(found, default_cell, r2_at_rest=True)
     assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["R2"] < 0.02, err
@@ -106,6 +108,7 @@ def test_round_trip_butler_volmer_default_set(default_cell):
     assert len(found.ocv_soc_axis) > len(found.soc_axis) + 10  # the ends were filled
 
 
+@pytest.mark.slow
 def test_failed_pulse_is_reported_and_filled(default_cell):
     data = synthesize_hppc(default_cell, 25.0, None, THERMOSTAT_W_PER_K)
     # corrupt both 3C pulses of the level at SOC 0.6: a 20 mV oscillation no 2-RC model
@@ -180,6 +183,7 @@ def test_no_rests_and_no_pulses(default_cell):
                       default_cell)  # fmt: skip
 
 
+@pytest.mark.slow
 def test_cli_writes_cell_report_and_plots(tmp_path, capsys, default_cell):
     path, _ = _hppc(tmp_path, default_cell)
     out = tmp_path / "cell.yaml"
@@ -211,6 +215,7 @@ def test_log_without_end_of_charge_borrows_the_top_slow_branch(default_cell):
 REFERENCE = Path(__file__).parent / "data" / "reference"
 
 
+@pytest.mark.slow
 def test_against_physics_reference(tmp_path):
     """Identify from the PyBaMM reference HPPC (25 C, insulated), validate on its 4C drive."""
     cell = tmp_path / "ref.yaml"

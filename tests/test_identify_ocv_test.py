@@ -15,6 +15,8 @@ from packtherm.models.protocols.ocv_test import OcvTestProtocol
 from packtherm.models.protocols.synth import synthesize_hppc, synthesize_log
 from packtherm.service.cli import main
 
+pytestmark = pytest.mark.slow
+
 THERMOSTAT_W_PER_K = 1e5
 
 
@@ -58,9 +60,17 @@ def test_identify_uses_the_ocv_test(cell, hppc_25c, ocv_test_25c):
     # without the OCV test the SOC-step fill sets the OCV between the rested points; on
     # TECM-made data it is exact too (the overpotential it removes is the TECM's own), so
     # the test's gain shows only on the physics cell (bench/bench_accuracy.py --ocv-test)
-    plain = identify_cell([hppc], cell).cell.ocv_at_many(soc, np.full_like(soc, 25.0))
+    plain_cell = identify_cell([hppc], cell).cell
+    plain = plain_cell.ocv_at_many(soc, np.full_like(soc, 25.0))
     assert np.max(np.abs(plain - want)) < 1e-3
-    assert np.max(np.abs(got - plain)) > 1e-6  # the sweep, not the fill, set this OCV
+    # the sweep, not the fill, set this OCV: the table holds the sweep's mean voltage at
+    # each of its SOC points (to the file's 1 uV rounding), which the fill does not
+    s_sw, ocv_sw, _ = sweep_ocv(test.time_s, test.current_a, test.voltage_v, test.soc_pct / 100)
+    inside = (s_sw > 0.1 + 1e-9) & (s_sw < 0.9 - 1e-9)  # between the rested levels
+    on_table = found.cell.ocv_at_many(s_sw[inside], np.full(inside.sum(), 25.0))
+    assert np.max(np.abs(on_table - ocv_sw[inside])) < 1e-6
+    without = plain_cell.ocv_at_many(s_sw[inside], np.full(inside.sum(), 25.0))
+    assert np.max(np.abs(without - ocv_sw[inside])) > 1e-5
 
 
 def _cli_error(tmp_path, capsys, table, name="bad.csv") -> str:

@@ -22,6 +22,8 @@ from packtherm.models.reference import dfn as rc  # noqa: E402
 from packtherm.models.reference import parameters as params  # noqa: E402
 from packtherm.service.cli import main  # noqa: E402
 
+pytestmark = pytest.mark.physics
+
 DATA = Path(__file__).parent / "data" / "reference"
 M_C = params.CELL.thermal_mass_j_per_k
 

@@ -12,6 +12,8 @@ from packtherm.models.identification.ocv import sweep_ocv
 from packtherm.models.reference import parameters as ref
 from packtherm.service.cli import main
 
+pytestmark = pytest.mark.physics
+
 
 def test_ocv_command_writes_a_closed_sweep_and_uses_the_cache(tmp_path, capsys, monkeypatch):
     monkeypatch.setenv("PACKTHERM_CACHE_DIR", str(tmp_path / "cache"))

@@ -151,3 +151,31 @@ def test_bundled_log_is_what_its_documented_command_makes(tmp_path):
     msgs = list(can.LogReader(str(bundled_log)))
     minutes = (msgs[-1].timestamp - msgs[0].timestamp) / 60
     assert 20 <= minutes <= 30
+
+
+def test_bundled_log_holds_the_documented_drive():
+    """What deploy/logs/README.md says the bundled log is: every DBC message at its cycle
+    time, an aggressive bus drive from SOC 60 % at 25 degC, and a 2C terminus charge."""
+    db = cantools.database.load_file(str(bundled("can/packtherm.dbc")))
+    msgs = list(can.LogReader(str(bundled("logs/bus-route-aggressive-25c.log.gz"))))
+    span_s = msgs[-1].timestamp - msgs[0].timestamp
+    assert msgs[0].timestamp == pytest.approx(1.7e9)
+    counts: dict[int, int] = {}
+    for m in msgs:
+        counts[m.arbitration_id] = counts.get(m.arbitration_id, 0) + 1
+    assert set(counts) == {m.frame_id for m in db.messages}
+    for message in db.messages:  # frames at the DBC's cycle time over the whole span
+        assert counts[message.frame_id] == pytest.approx(span_s * 1000 / message.cycle_time, abs=2)
+    decoded = [(m.timestamp, db.decode_message(m.arbitration_id, m.data)) for m in msgs]
+    current = np.array([v["PackCurrent"] for _, v in decoded if "PackCurrent" in v])
+    soc = np.array([v["SOC"] for _, v in decoded if "SOC" in v])
+    temp = np.array([v["CellTempMean"] for _, v in decoded if "CellTempMean" in v])
+    speed = np.array([v["VehicleSpeed"] for _, v in decoded if "VehicleSpeed" in v])
+    ambient = np.array([v["AmbientAirTemp"] for _, v in decoded if "AmbientAirTemp" in v])
+    assert soc[0] == pytest.approx(60.0, abs=0.1) and np.allclose(ambient, 25.0, atol=0.04)
+    assert temp[0] == 25.0 and temp.max() > temp[0]  # the drive heats the pack
+    assert speed.max() > 40.0 and np.mean(speed < 1.0) > 0.1  # a bus route: stops and runs
+    pack_2c_a = 2 * 20.0 * 20  # 160S20P of 20 Ah cells
+    charging = current < -0.9 * pack_2c_a
+    assert 250 <= charging.sum() * 0.1 <= 300  # the 300 s terminus charge, tapering near its end
+    assert soc[-1] > soc[np.argmin(soc)] + 5  # SOC climbs back while charging

@@ -191,3 +191,10 @@ def test_bad_input_gives_one_clear_line(tmp_path, capsys):
         assert io.err.count("\n") == 1 and io.err.startswith("packtherm styles: error: "), io.err
         assert message in io.err, io.err
         assert "/tmp" not in io.err.replace(str(tmp_path), "")  # no temporary-copy paths
+
+
+def test_the_former_command_name_still_works_and_says_so(tmp_path, capsys):
+    rc = main(["drivers", "--table", str(PAPER_TABLE), "--out", str(tmp_path)])
+    io = capsys.readouterr()
+    assert rc == 0 and (tmp_path / "report.json").is_file()
+    assert "'packtherm drivers' is now 'packtherm styles'" in io.err

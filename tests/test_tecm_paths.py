@@ -129,3 +129,13 @@ def test_soc_is_monotone_under_constant_sign_current(magnitudes, sign, soc0):
         socs.append(r.soc)
     d = np.diff(socs)
     assert np.all(d <= 0) if sign > 0 else np.all(d >= 0)
+
+
+def test_an_unknown_hold_is_rejected_not_read_as_zero_order():
+    model = Tecm(load_cell_parameters(bundled("cells/lfp-20ah.yaml")))
+    state = model.rest_state(0.5, 25.0)
+    with pytest.raises(ValueError, match="hold must be one of linear, zoh, got 'ZOH'"):
+        model.step(state, 20.0, 1.0, 298.15, hold="ZOH")  # type: ignore[arg-type]
+    t = np.arange(3.0)
+    with pytest.raises(ValueError, match="hold"):
+        model.simulate(t, np.full(3, 20.0), state, 298.15, hold="step")  # type: ignore[arg-type]

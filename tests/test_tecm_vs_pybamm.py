@@ -17,6 +17,8 @@ pybamm = pytest.importorskip("pybamm", reason="PyBaMM not installed (pip install
 
 from packtherm.models.reference.thevenin import build_thevenin, solve_thevenin  # noqa: E402
 
+pytestmark = pytest.mark.physics
+
 R0, R1, C1, R2, C2 = 2e-3, 1e-3, 10_000.0, 1.5e-3, 200_000.0
 OCV_AT_0, OCV_SLOPE = 3.0, 0.4
 DOCV_DT = -1.5e-4

@@ -17,6 +17,8 @@ import can
 import pytest
 from vcan_vm import REPO_ROOT, vcan_vm
 
+pytestmark = pytest.mark.vm
+
 __all__ = ["vcan_vm"]  # the fixture, re-exported so pytest finds it here
 
 VM_TIMEOUT_S = 300.0  # generous: the machine is shared; a normal run takes ~15 s

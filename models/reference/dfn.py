@@ -155,7 +155,7 @@ def run_hppc(
     kind: str = DEFAULT_MODEL,
     protocol: Any = None,
 ) -> ReferenceRun:
-    """The shared HPPC protocol (models/hppc_protocol.py) on the physics cell.
+    """The shared HPPC protocol (`packtherm.models.protocols.hppc`) on the physics cell.
 
     From a rested cell at the protocol's start SOC (just below full charge, SOC 1 = OCV
     3.65 V) at the ambient temperature, sampled at 1 s with every current step kept sharp
@@ -176,7 +176,7 @@ def run_ocv_test(
     protocol: Any = None,
     dt_s: float = 60.0,
 ) -> ReferenceRun:
-    """The low-rate pseudo-OCV test (models/ocv_protocol.py) on the physics cell, from a
+    """The low-rate pseudo-OCV test (`packtherm.models.protocols.ocv_test`) on the physics cell, from a
     rested full charge at the ambient temperature, sampled every `dt_s` with sharp steps."""
     from ..protocols.ocv_test import OcvTestProtocol
     from ..protocols.schedule import sample_schedule
