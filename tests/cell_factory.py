@@ -41,12 +41,7 @@ def constant_cell(
     ocv = (ocv_at_0 + ocv_slope_v * SOC)[:, None] * np.ones(len(TEMP_C))[None, :]
     return CellParameters(
         name="constant-test-cell",
-        capacity_ah=capacity_ah,
-        nominal_voltage_v=TABLE1_CELL.nominal_voltage_v,
-        voltage_min_v=TABLE1_CELL.voltage_min_v,
-        voltage_max_v=TABLE1_CELL.voltage_max_v,
-        mass_kg=TABLE1_CELL.mass_kg,
-        specific_heat_j_per_kgk=TABLE1_CELL.specific_heat_j_per_kgk,
+        **(TABLE1_CELL.cell_scalars() | {"capacity_ah": capacity_ah}),
         soc_axis=SOC,
         temp_axis_c=TEMP_C,
         current_axis_a=CURRENT_A,

@@ -79,12 +79,7 @@ def build() -> CellParameters:
     ocv = np.array(OCV_25C_V)[:, None] + docv[:, None] * (TEMP_C[None, :] - 25.0)
     return CellParameters(
         name="lfp-20ah-representative",
-        capacity_ah=TABLE1_CELL.capacity_ah,
-        nominal_voltage_v=TABLE1_CELL.nominal_voltage_v,
-        voltage_min_v=TABLE1_CELL.voltage_min_v,
-        voltage_max_v=TABLE1_CELL.voltage_max_v,
-        mass_kg=TABLE1_CELL.mass_kg,
-        specific_heat_j_per_kgk=TABLE1_CELL.specific_heat_j_per_kgk,
+        **TABLE1_CELL.cell_scalars(),
         soc_axis=SOC,
         temp_axis_c=TEMP_C,
         current_axis_a=CURRENT_A,

@@ -23,6 +23,17 @@ class CellDatasheet:
     specific_heat_j_per_kgk: float
     size_m: tuple[float, float, float]  # length x thickness x height
 
+    def cell_scalars(self) -> dict[str, float]:
+        """The scalars a `CellParameters` takes from a datasheet, by its field names."""
+        return {
+            "capacity_ah": self.capacity_ah,
+            "nominal_voltage_v": self.nominal_voltage_v,
+            "voltage_min_v": self.voltage_min_v,
+            "voltage_max_v": self.voltage_max_v,
+            "mass_kg": self.mass_kg,
+            "specific_heat_j_per_kgk": self.specific_heat_j_per_kgk,
+        }
+
     @property
     def thermal_mass_j_per_k(self) -> float:
         """m c of one cell."""
