@@ -1,0 +1,140 @@
+"""Pre-cooling advice from a temperature forecast: when the pack will pass its upper limit,
+how much extra cooling would keep it below, and a recommendation that does not flap.
+
+For a forecast T(t), t = 1..H s, and a limit T_lim (default 35 degC, the top of the
+15-35 degC band the paper names as the optimum):
+
+- peak: max T(t) and when;
+- crossing: the first t with T(t) >= T_lim; the lead time is the time left until then;
+- cooling power: the constant extra heat removal (pack, W) that keeps every forecast point
+  at or below the limit, P = C_pack max_t (T(t) - T_lim)+ / t, with C_pack the pack's
+  lumped thermal mass (series x parallel x m c). Applied from now, an extra P lowers the
+  temperature at t by P t / C_pack (lumped model; the feedback of the lower temperature
+  on the pack's own cooling is left out, which errs towards more cooling).
+
+The recommendation switches on when the forecast reaches the limit and off only once the
+peak has fallen `hysteresis_k` below it, each state held at least `min_on_s` / `min_off_s`
+(a 1 Hz forecast wobbling around the limit would otherwise toggle the chiller).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+
+class PrecoolSettingsError(ValueError):
+    """Invalid pre-cooling settings; the message names the field."""
+
+
+@dataclass(frozen=True)
+class PrecoolSettings:
+    limit_c: float = 35.0
+    hysteresis_k: float = 0.5
+    min_on_s: float = 60.0
+    min_off_s: float = 30.0
+
+    def __post_init__(self) -> None:
+        if not (math.isfinite(self.limit_c) and -40.0 <= self.limit_c <= 100.0):
+            raise PrecoolSettingsError(
+                f"limit_c: must be within -40..100 degC, got {self.limit_c!r}"
+            )
+        for name in ("hysteresis_k", "min_on_s", "min_off_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v >= 0):
+                raise PrecoolSettingsError(f"{name}: must be a finite number >= 0, got {v!r}")
+
+
+@dataclass(frozen=True)
+class Advice:
+    """The advice of one tick (temperatures degC, times s from now, power W for the pack)."""
+
+    recommend: bool
+    changed: bool  # the recommendation switched this tick
+    limit_c: float
+    peak_c: float
+    peak_in_s: int
+    crossing_in_s: int | None  # first second at or above the limit, None if not within H
+    cooling_power_w: float  # extra pack cooling that holds the forecast at the limit
+    reason: str
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "recommend": self.recommend,
+            "changed": self.changed,
+            "limit_c": self.limit_c,
+            "peak_c": round(self.peak_c, 4),
+            "peak_in_s": self.peak_in_s,
+            "crossing_in_s": self.crossing_in_s,
+            "lead_time_s": self.crossing_in_s,
+            "cooling_power_w": round(self.cooling_power_w, 1),
+            "reason": self.reason,
+        }
+
+
+def assess(
+    temps_c: NDArray[np.float64], limit_c: float, pack_thermal_mass_j_per_k: float
+) -> tuple[float, int, int | None, float]:
+    """(peak, seconds to the peak, seconds to the first crossing or None, cooling power W)."""
+    t = np.asarray(temps_c, dtype=float)
+    k = int(np.argmax(t))
+    above = np.nonzero(t >= limit_c)[0]
+    crossing = int(above[0]) + 1 if above.size else None
+    seconds = np.arange(1, len(t) + 1, dtype=float)
+    excess_rate = np.max(np.maximum(t - limit_c, 0.0) / seconds) if len(t) else 0.0
+    return float(t[k]), k + 1, crossing, float(pack_thermal_mass_j_per_k * excess_rate)
+
+
+class PrecoolAdvisor:
+    """Turns each tick's forecast into `Advice`, with hysteresis (module docstring)."""
+
+    def __init__(self, settings: PrecoolSettings, pack_thermal_mass_j_per_k: float) -> None:
+        self.settings = settings
+        self.pack_thermal_mass_j_per_k = float(pack_thermal_mass_j_per_k)
+        self.recommend = False
+        self.since_s = -math.inf  # time of the last switch
+        self.switches = 0
+
+    def update(self, temps_c: NDArray[np.float64], now_s: float) -> Advice:
+        s = self.settings
+        peak, peak_in, crossing, power = assess(temps_c, s.limit_c, self.pack_thermal_mass_j_per_k)
+        held_for = now_s - self.since_s
+        if not self.recommend:
+            want = crossing is not None
+            if want and held_for < s.min_off_s:
+                want, reason = False, f"limit forecast, off held for {s.min_off_s:g} s"
+            elif want:
+                reason = f"forecast reaches {s.limit_c:g} degC in {crossing} s"
+            else:
+                reason = f"forecast peak {peak:.2f} degC below {s.limit_c:g} degC"
+        else:
+            want = peak >= s.limit_c - s.hysteresis_k
+            if not want and held_for < s.min_on_s:
+                want, reason = True, f"peak below the band, on held for {s.min_on_s:g} s"
+            elif want:
+                reason = f"forecast peak {peak:.2f} degC within {s.hysteresis_k:g} K of the limit"
+            else:
+                reason = f"forecast peak {peak:.2f} degC more than {s.hysteresis_k:g} K below"
+        changed = want != self.recommend
+        if changed:
+            self.recommend, self.since_s = want, now_s
+            self.switches += 1
+        return Advice(want, changed, s.limit_c, peak, peak_in, crossing, power, reason)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "recommend": self.recommend,
+            "since_s": None if math.isinf(self.since_s) else self.since_s,
+            "switches": self.switches,
+        }
+
+    def restore(self, d: dict[str, Any]) -> None:
+        """Resume a saved state (`to_dict`)."""
+        self.recommend = bool(d.get("recommend", False))
+        since = d.get("since_s")
+        self.since_s = -math.inf if since is None else float(since)
+        self.switches = int(d.get("switches", 0))

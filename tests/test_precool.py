@@ -1,0 +1,73 @@
+"""Pre-cooling advice: crossing, lead time, the cooling power that holds the limit, and a
+recommendation with hysteresis that does not flap."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from packtherm.models.forecast.precool import (
+    PrecoolAdvisor,
+    PrecoolSettings,
+    PrecoolSettingsError,
+    assess,
+)
+
+C_PACK = 160 * 20 * 693.24  # J/K, the bus pack's lumped thermal mass
+
+
+def ramp(start_c: float, rate_k_per_s: float, n: int = 120) -> np.ndarray:
+    return start_c + rate_k_per_s * np.arange(1, n + 1)
+
+
+def test_crossing_peak_and_the_power_that_holds_the_limit():
+    temps = ramp(34.0, 0.02)  # reaches 35 at t = 50 s, 36.4 at 120 s
+    peak, peak_in, crossing, power = assess(temps, 35.0, C_PACK)
+    assert (peak, peak_in, crossing) == (pytest.approx(36.4), 120, 50)
+    assert power == pytest.approx(C_PACK * (36.4 - 35.0) / 120)
+    # applying that extra power from now lowers T(t) by P t / C: the forecast then stays at
+    # or below the limit everywhere, and touches it (the power is no larger than needed)
+    cooled = temps - power * np.arange(1, 121) / C_PACK
+    assert cooled.max() == pytest.approx(35.0, abs=1e-9)
+
+
+def test_no_crossing_needs_no_power():
+    peak, _, crossing, power = assess(ramp(25.0, 0.001), 35.0, C_PACK)
+    assert crossing is None and power == 0.0 and peak < 35.0
+
+
+def test_recommendation_has_hysteresis_and_holds():
+    adv = PrecoolAdvisor(
+        PrecoolSettings(limit_c=35.0, hysteresis_k=0.5, min_on_s=60, min_off_s=30), C_PACK
+    )
+    hot, warm, cool = ramp(34.9, 0.01), np.full(120, 34.7), np.full(120, 33.0)
+    a = adv.update(hot, 0.0)
+    assert a.recommend and a.changed and a.crossing_in_s == 10
+    assert adv.update(warm, 1.0).recommend  # within the hysteresis band: stays on
+    assert adv.update(cool, 30.0).recommend  # below the band but on for < 60 s: held
+    off = adv.update(cool, 61.0)
+    assert not off.recommend and off.changed
+    assert not adv.update(hot, 70.0).recommend  # off for < 30 s: held off
+    assert adv.update(hot, 92.0).recommend
+    assert adv.switches == 3
+
+
+def test_a_forecast_wobbling_around_the_limit_does_not_flap():
+    adv = PrecoolAdvisor(PrecoolSettings(), C_PACK)
+    rng = np.random.default_rng(1)
+    states = [
+        adv.update(np.full(120, 35.0 + rng.normal(0, 0.15)), float(k)).recommend for k in range(600)
+    ]
+    assert sum(a != b for a, b in itertools.pairwise(states)) <= 2
+
+
+def test_state_round_trip_and_bad_settings():
+    adv = PrecoolAdvisor(PrecoolSettings(), C_PACK)
+    adv.update(ramp(35.0, 0.01), 5.0)
+    other = PrecoolAdvisor(PrecoolSettings(), C_PACK)
+    other.restore(adv.to_dict())
+    assert (other.recommend, other.since_s, other.switches) == (True, 5.0, 1)
+    with pytest.raises(PrecoolSettingsError, match=r"hysteresis_k: .*-1"):
+        PrecoolSettings(hysteresis_k=-1)
