@@ -116,7 +116,7 @@ def test_cli_reports_bad_file_in_one_line(tmp_path, default_dict):
     assert "Traceback" not in proc.stderr
 
 
-def test_cli_version_and_help():
+def test_cli_version_and_help(capsys):
     out = subprocess.run(
         [sys.executable, "-m", "packtherm.service.cli", "--version"], capture_output=True, text=True
     )
@@ -129,9 +129,7 @@ def test_cli_version_and_help():
     helps = {a.dest: a.help for a in build_parser()._subparsers._group_actions[0]._choices_actions}
     for name in COMMANDS:  # every subcommand is listed with its own help
         assert name in listed and " ".join(helps[name].split())[:40] in listed, name
-        sub = subprocess.run(
-            [sys.executable, "-m", "packtherm.service.cli", name, "--help"],
-            capture_output=True,
-            text=True,
-        )
-        assert sub.returncode == 0 and sub.stdout.startswith(f"usage: packtherm {name}"), name
+        with pytest.raises(SystemExit) as done:
+            build_parser().parse_args([name, "--help"])
+        out = capsys.readouterr().out
+        assert done.value.code == 0 and out.startswith(f"usage: packtherm {name}"), name

@@ -1,0 +1,175 @@
+"""One tick of the onboard service: a 1 Hz sample in; estimate, forecasts, advice out.
+
+    sample (1 Hz, NaN where stale) -> inputs (constants for what the vehicle does not send,
+    acceleration from speed) -> Kalman-corrected TECM -> input history and style tracker
+    -> one closed-loop forecast per scenario -> pre-cooling advice
+
+No I/O and no clock here: `Runner` decides when a tick happens and what is published, so
+the same pipeline runs on a live bus, on a replayed log and in the benchmark. The state
+that must survive a restart (estimator, input history, advisor, tracker counts) goes
+through `state()` / `restore()`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+from packtherm.drivers.signal_map import INPUTS
+from packtherm.models.cell.params import CellParameters
+from packtherm.models.cell.tecm import Tecm, TecmState
+from packtherm.models.estimation import Estimate, Estimator, EstimatorConfig
+from packtherm.models.forecast import Forecast, Forecaster, ForecastError, InputHistory, NarxModel
+from packtherm.models.forecast.precool import Advice, PrecoolAdvisor
+from packtherm.models.style.tracker import StyleTracker
+from packtherm.models.units import KELVIN
+
+from .config import ServiceConfig
+from .sampler import CURRENT, Sample
+
+KMH_PER_MPS = 3.6
+_INDEX = {name: k for k, name in enumerate(INPUTS)}
+
+
+@dataclass(frozen=True)
+class TickInputs:
+    """The model inputs of one tick (NaN where stale and no constant stands in)."""
+
+    speed_kmh: float
+    accel_mps2: float
+    pedal_pct: float
+    current_a: float
+    current_rms_a: float
+    voltage_v: float
+    soc_pct: float
+    temp_c: float
+    ambient_c: float
+
+
+@dataclass(frozen=True)
+class TickResult:
+    tick: int
+    inputs: TickInputs
+    estimate: Estimate
+    forecasts: dict[str, Forecast]  # by scenario; empty while the estimator initialises
+    advice: Advice | None
+    compute_s: float
+
+
+@dataclass
+class PipelineCounters:
+    ticks: int = 0
+    stale_ticks: int = 0  # ticks with no valid input at all
+    forecast_errors: int = 0
+    inputs_stale: dict[str, int] = field(default_factory=lambda: dict.fromkeys(INPUTS, 0))
+
+
+class Pipeline:
+    """Estimator, history, tracker, forecaster and advisor for one vehicle."""
+
+    def __init__(self, config: ServiceConfig, cell: CellParameters, model: NarxModel | str):
+        self.config = config
+        self.tecm = Tecm(cell, config.pack, config.cooling_w_per_k)
+        self.estimator = Estimator(self.tecm, EstimatorConfig.from_dict(config.estimator))
+        self.forecaster = Forecaster(
+            model, cell, config.pack, config.cooling_w_per_k, state_provider=self._tecm_state
+        )
+        self.history = InputHistory(capacity=self.forecaster.history_needed(config.horizon_s) + 60)
+        self.tracker = StyleTracker()
+        pack_mass = config.pack.cells * cell.thermal_mass_j_per_k
+        self.advisor = PrecoolAdvisor(config.precool, pack_mass)
+        self.counters = PipelineCounters()
+        self._constants = dict(config.input_constants)
+        self._prev_speed_kmh = math.nan
+        self._tick = 0
+
+    # ------------------------------------------------------------------ one tick
+
+    def inputs(self, sample: Sample, dt_s: float) -> TickInputs:
+        """The tick's inputs from a sample: constants where configured, accel from speed."""
+        v = [float(x) for x in sample.value]
+        for name, k in _INDEX.items():
+            if v[k] != v[k]:
+                self.counters.inputs_stale[name] += 1
+                if name in self._constants:
+                    v[k] = self._constants[name]
+        speed = v[_INDEX["speed_kmh"]]
+        prev, self._prev_speed_kmh = self._prev_speed_kmh, speed
+        accel = (speed - prev) / KMH_PER_MPS / dt_s if dt_s > 0 else math.nan
+        rms = sample.current_rms_a if v[_INDEX[CURRENT]] == v[_INDEX[CURRENT]] else math.nan
+        return TickInputs(
+            speed_kmh=speed,
+            accel_mps2=accel,
+            pedal_pct=v[_INDEX["accel_pedal_pct"]],
+            current_a=v[_INDEX[CURRENT]],
+            current_rms_a=rms,
+            voltage_v=v[_INDEX["voltage_v"]],
+            soc_pct=v[_INDEX["soc_pct"]],
+            temp_c=v[_INDEX["temp_c"]],
+            ambient_c=v[_INDEX["ambient_c"]],
+        )
+
+    def tick(self, sample: Sample, dt_s: float = 1.0, forecast: bool = True) -> TickResult:
+        """Run one tick; `forecast=False` only advances the state (catching up)."""
+        t0 = time.perf_counter()
+        self._tick += 1
+        self.counters.ticks += 1
+        if not sample.valid.any():
+            self.counters.stale_ticks += 1
+        x = self.inputs(sample, dt_s)
+        est = self.estimator.step(
+            dt_s, x.current_a, x.current_rms_a, x.voltage_v, x.temp_c, x.soc_pct, x.ambient_c
+        )
+        temp_now = est.temp_c if est.initialised else x.temp_c
+        soc = est.soc if est.initialised else x.soc_pct / 100.0
+        self.history.push(
+            x.current_a, x.voltage_v, x.speed_kmh, x.accel_mps2, soc, x.pedal_pct,
+            x.ambient_c, temp_now,
+        )  # fmt: skip
+        self.tracker.update(x.accel_mps2)
+        forecasts: dict[str, Forecast] = {}
+        advice = None
+        if forecast and est.initialised:
+            style = self.tracker.snapshot()
+            for scenario in self.config.scenarios:
+                try:
+                    forecasts[scenario] = self.forecaster.forecast(
+                        self.history, est.temp_c, scenario, self.config.horizon_s, style=style
+                    )
+                except ForecastError:
+                    self.counters.forecast_errors += 1
+            main = forecasts.get(self.config.advice_scenario)
+            if main is not None:
+                advice = self.advisor.update(main.temps_c, float(self._tick))
+        return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
+
+    def _tecm_state(self) -> TecmState | None:
+        est = self.estimator.estimate()
+        if not est.initialised:
+            return None
+        current = self.history.latest()[0] / self.config.pack.parallel
+        return TecmState(est.soc, est.u_rc1_v, est.u_rc2_v, est.temp_c + KELVIN, float(current))
+
+    # ------------------------------------------------------------------ persistence
+
+    def state(self) -> dict[str, Any]:
+        """What a restart resumes (plain JSON types)."""
+        return {
+            "tick": self._tick,
+            "estimator": self.estimator.to_dict(),
+            "history": self.history.to_dict(),
+            "advisor": self.advisor.to_dict(),
+            "prev_speed_kmh": None if math.isnan(self._prev_speed_kmh) else self._prev_speed_kmh,
+        }
+
+    def restore(self, state: dict[str, Any]) -> None:
+        """Resume from `state()`; raises ValueError/KeyError/TypeError if it does not fit."""
+        estimator = Estimator.from_dict(state["estimator"], self.tecm)
+        history = InputHistory.from_dict(state["history"])
+        self.estimator, self.history = estimator, history
+        self.advisor.restore(state.get("advisor", {}))
+        prev = state.get("prev_speed_kmh")
+        self._prev_speed_kmh = math.nan if prev is None else float(prev)
+        self._tick = int(state.get("tick", 0))
