@@ -180,6 +180,10 @@ class CellParameters:
         """Vectorised `ocv_at`."""
         return self._ocv.at_many(soc, temp_c)[0][:, 0]  # type: ignore[attr-defined]
 
+    def ocv_at_one_temp(self, soc, temp_c: float) -> NDArray[np.float64]:
+        """`ocv_at_many` at an array of SOC and one temperature (one lookup of the temperature)."""
+        return self._ocv.at_many_one_y(soc, temp_c)  # type: ignore[attr-defined]
+
     def docv_dt_at(self, soc: float) -> float:
         """Entropic coefficient dOCV/dT (V/K) at `soc`, linear in SOC, clamped."""
         axis, vals = self._docv_axis, self._docv  # type: ignore[attr-defined]

@@ -97,6 +97,20 @@ class Bilinear:
             oy,
         )
 
+    def at_many_one_y(self, x: NDArray[np.float64], y: float) -> NDArray[np.float64]:
+        """First value (K = 0) at an array of x and one y, clamped: the column interpolated
+        to y, then numpy.interp along x (the bilinear formula, with y located once)."""
+        ys = self._y
+        if y <= ys[0]:
+            col = self.values[:, 0, 0]
+        elif y >= ys[-1]:
+            col = self.values[:, -1, 0]
+        else:
+            j = bisect_right(ys, y) - 1
+            w = (y - ys[j]) / (ys[j + 1] - ys[j])
+            col = self.values[:, j, 0] * (1.0 - w) + self.values[:, j + 1, 0] * w
+        return np.interp(x, self.x, col)
+
     def at_many(self, x: NDArray[np.float64], y: NDArray[np.float64]):
         """Values (N, K) at arrays x, y, and the two outside-the-grid masks."""
         i, u, ox = _locate_many(self.x, np.asarray(x, dtype=float))

@@ -118,22 +118,24 @@ class Trajectory(NamedTuple):
     flags: NDArray[np.int64]
 
 
-def _rc_step(u0: float, i0: float, i1: float, r: float, c: float, dt: float) -> tuple[float, float]:
+def _rc_step(u0, i0, i1, r, c, dt, exp=math.exp, expm1=math.expm1):
     """Exact RC branch update over dt for a linear current i0 -> i1.
 
     Returns (U at end, integral of U^2 over the step). With U(t) = A e^{-t/tau} + B + K t,
-    K = R (i1 - i0)/dt, B = R i0 - K tau, A = u0 - B.
+    K = R (i1 - i0)/dt, B = R i0 - K tau, A = u0 - B. Python floats by default (the 1 Hz
+    loop); `Tecm.step_many` passes numpy's exp/expm1 so arrays (e.g. an unscented
+    filter's sigma points) go through the same formulas, element by element.
     """
     tau = r * c
     a = dt / tau
-    e = math.exp(-a)
-    e1 = -math.expm1(-a)  # 1 - e^{-a}
+    e = exp(-a)
+    e1 = -expm1(-a)  # 1 - e^{-a}
     k = r * (i1 - i0) / dt
     b = r * i0 - k * tau
     aa = u0 - b
     u1 = u0 * e + r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
     # integral over [0, dt] of (A e^{-t/tau} + B + K t)^2
-    int_e2 = -0.5 * tau * math.expm1(-2.0 * a)
+    int_e2 = -0.5 * tau * expm1(-2.0 * a)
     int_e = tau * e1
     int_te = tau * tau * (e1 - a * e)
     sq = (
@@ -145,6 +147,38 @@ def _rc_step(u0: float, i0: float, i1: float, r: float, c: float, dt: float) -> 
         + k * k * dt * dt * dt / 3.0
     )
     return u1, sq
+
+
+class TecmSteps(NamedTuple):
+    """Result of `Tecm.step_many`: N states advanced over the same step, one array each."""
+
+    soc: NDArray[np.float64]
+    u_rc1_v: NDArray[np.float64]
+    u_rc2_v: NDArray[np.float64]
+    temp_k: NDArray[np.float64]
+    voltage_v: NDArray[np.float64]
+    heat_w: NDArray[np.float64]
+    heat_irrev_w: NDArray[np.float64]
+    heat_rev_w: NDArray[np.float64]
+    flags: NDArray[np.int64]
+
+
+def _rc_step_scaled(u0, i0, i1, r, c, dt, scale):
+    """`_rc_step` for a branch of resistance scale*r and capacitance c/scale (time constant
+    r c whatever the scale), for arrays of start voltages and scales.
+
+    U(t) = u0 phi(t) + scale psi(t), phi the free decay of 1 V and psi the forced response
+    of (r, c), so U at the end is linear and the integral of U^2 quadratic in (u0, scale):
+    three scalar `_rc_step`s give their coefficients for all elements at once.
+    """
+    u_forced, sq_forced = _rc_step(0.0, i0, i1, r, c, dt)
+    decay, sq_free = _rc_step(1.0, 0.0, 0.0, r, c, dt)
+    _, sq_both = _rc_step(1.0, i0, i1, r, c, dt)
+    cross = sq_both - sq_forced - sq_free  # 2 * integral of phi psi
+    return (
+        u0 * decay + scale * u_forced,
+        u0 * (u0 * sq_free + scale * cross) + scale * scale * sq_forced,
+    )
 
 
 def _rc_heat_many(u0, i0, i1, r, c, dt):
@@ -174,6 +208,16 @@ def _thermal_step_factors(x: float) -> tuple[float, float]:
     if x < 1e-8:
         return 1.0 - x, 1.0 - 0.5 * x
     return math.exp(-x), -math.expm1(-x) / x
+
+
+def _thermal_step_factors_many(x: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+    """Vectorised `_thermal_step_factors` (the same branches, element by element)."""
+    small = x < 1e-8
+    if not small.any():  # the usual case; np.where costs as much as the formulas
+        return np.exp(-x), -np.expm1(-x) / x
+    decay = np.where(small, 1.0 - x, np.exp(-x))
+    gain = np.where(small, 1.0 - 0.5 * x, -np.expm1(-x) / np.where(small, 1.0, x))
+    return decay, gain
 
 
 def affine_scan(a: NDArray[np.float64], b: NDArray[np.float64], x0: float) -> NDArray[np.float64]:
@@ -280,6 +324,88 @@ class Tecm:
             flags |= fl.SOC_RANGE
         return TecmStep(soc, u1, u2, temp, i1, v, q, q_irr, q_rev, flags)
 
+    def step_many(
+        self,
+        soc: NDArray[np.float64],
+        u_rc1_v: NDArray[np.float64],
+        u_rc2_v: NDArray[np.float64],
+        temp_k: NDArray[np.float64],
+        current0_a: float,
+        current_a: float,
+        dt_s: float,
+        ambient_k: float,
+        current_rms_a: float | None = None,
+        r_scale: float | NDArray[np.float64] = 1.0,
+        cooling_scale: float | NDArray[np.float64] = 1.0,
+        params_at: tuple[float, float] | None = None,
+        ocv_temp_k: float | None = None,
+    ) -> TecmSteps:
+        """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
+
+        Each state starts at (soc, u_rc1_v, u_rc2_v, temp_k), arrays of N, with cell current `current0_a`
+        and goes linearly to `current_a` over `dt_s` (zero-order hold: pass the same value
+        twice). The formulas are `step`'s own (`_rc_step`), so with the defaults each
+        element equals `step` from that state to rounding (tested). What an estimator adds,
+        per state or shared:
+
+        - `r_scale` multiplies R0, R1 and R2 and divides C1 and C2 after the lookup: an aged
+          or mis-identified cell's resistance, with its time constants kept; the heat
+          follows;
+        - `cooling_scale` multiplies hA;
+        - `params_at=(soc, temp_k)` looks R, C, R0 at the end current and dOCV/dT up once
+          at that point for all states instead of at each state's own: one lookup, and a
+          state's temperature cannot change its resistance. With one time constant per
+          branch, each branch's voltage and dissipation are linear and quadratic in (U0,
+          r_scale), so three scalar `_rc_step`s serve all N states (`_rc_step_scaled`);
+        - `ocv_temp_k` reads the terminal voltage's OCV at that temperature (at each
+          state's own end SOC) instead of at each state's end temperature, so a voltage
+          error is not read as a temperature error.
+        """
+        soc = np.asarray(soc, dtype=float)
+        n = soc.shape[0]
+        temp0 = np.asarray(temp_k, dtype=float)
+        i0, i1 = float(current0_a), float(current_a)
+        ms = (i0 * i0 + i0 * i1 + i1 * i1) / 3.0 if current_rms_a is None else current_rms_a**2
+        i_mean = 0.5 * (i0 + i1)
+        cell = self.cell
+        scale = np.asarray(r_scale, dtype=float)
+        ua, ub = np.asarray(u_rc1_v, dtype=float), np.asarray(u_rc2_v, dtype=float)
+        if params_at is None:
+            params, r0_end, flags = cell.rc_step_at_many(
+                soc, temp0 - KELVIN, np.full(n, math.sqrt(ms)), np.full(n, abs(i1))
+            )
+            r0, r1, r2, c1, c2 = params.T
+            docv = cell.docv_dt_at_many(soc)
+            ex, em = np.exp, np.expm1
+            u1, sq1 = _rc_step(ua, i0, i1, r1 * scale, c1 / scale, dt_s, ex, em)
+            u2, sq2 = _rc_step(ub, i0, i1, r2 * scale, c2 / scale, dt_s, ex, em)
+        else:
+            (r0, r1, r2, c1, c2), r0_end, flag = cell.rc_step_at(
+                params_at[0], params_at[1] - KELVIN, math.sqrt(ms), abs(i1)
+            )
+            docv = cell.docv_dt_at(params_at[0])
+            flags = np.full(n, flag, dtype=np.int64)
+            u1, sq1 = _rc_step_scaled(ua, i0, i1, r1, c1, dt_s, scale)
+            u2, sq2 = _rc_step_scaled(ub, i0, i1, r2, c2, dt_s, scale)
+        q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
+        q_rev = -i_mean * temp0 * docv
+        q = q_irr + q_rev
+        soc1 = soc - i_mean * dt_s / self._q_as
+        if self.cooling_w_per_k > 0.0:
+            x = self.cooling_w_per_k * np.asarray(cooling_scale, dtype=float) * dt_s / self._mc
+            decay, gain = _thermal_step_factors_many(x)
+            temp1 = ambient_k + (temp0 - ambient_k) * decay + q * dt_s / self._mc * gain
+        else:  # insulated: _thermal_step_factors(0) = (1, 1)
+            temp1 = temp0 + q * dt_s / self._mc
+        if ocv_temp_k is None:
+            ocv = cell.ocv_at_many(soc1, temp1 - KELVIN)
+        else:
+            ocv = cell.ocv_at_one_temp(soc1, ocv_temp_k - KELVIN)
+        v = ocv - i1 * (r0_end * scale) - u1 - u2
+        flags = flags | (v < cell.voltage_min_v) * fl.V_LOW | (v > cell.voltage_max_v) * fl.V_HIGH
+        flags |= ((soc1 < 0.0) | (soc1 > 1.0)) * fl.SOC_RANGE
+        return TecmSteps(soc1, u1, u2, temp1, v, q, q_irr, q_rev, flags)
+
     def step_pack(
         self,
         state: TecmState,
@@ -343,9 +469,7 @@ class Tecm:
         soc[1:] = initial.soc - np.cumsum(i_mean * dt) / self._q_as
         docv = self.cell.docv_dt_at_many(soc[:-1])
         irms = np.sqrt(ms)
-        x = self.cooling_w_per_k * dt / self._mc
-        decay = np.where(x < 1e-8, 1.0 - x, np.exp(-x))
-        gain = np.where(x < 1e-8, 1.0 - 0.5 * x, -np.expm1(-x) / np.where(x < 1e-8, 1.0, x))
+        decay, gain = _thermal_step_factors_many(self.cooling_w_per_k * dt / self._mc)
 
         temp = np.full(n, initial.temp_k)
         for _ in range(max_iter):

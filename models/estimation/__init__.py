@@ -1,0 +1,25 @@
+"""Kalman-corrected TECM (issue 12): the temperature and SOC estimate of the 1 Hz loop.
+
+`Estimator(tecm, EstimatorConfig(...)).step(dt_s, current_a, current_rms_a, voltage_v,
+temp_sensor_c, soc_bms_pct, ambient_c) -> Estimate`, pack-level inputs, NaN for a stale
+one. Modules, one job each: `config` (settings and their validation), `layout` (what the
+state holds), `sensor` (what a lagged, quantised reading says), `unscented` (sigma points
+and updates around filterpy), `guard` (chi-square divergence test), `initial` (where the
+filter starts), `estimator` (the filter), `signals` (sensor and BMS signals made from
+truth, for benches), `perturb` (a mis-set cell). Numerics only: no I/O.
+"""
+
+from .config import EstimatorConfig, EstimatorConfigError
+from .estimator import Estimate, Estimator
+from .perturb import perturb_cell
+from .signals import simulate_bms_soc, simulate_temp_sensor
+
+__all__ = [
+    "Estimate",
+    "Estimator",
+    "EstimatorConfig",
+    "EstimatorConfigError",
+    "perturb_cell",
+    "simulate_bms_soc",
+    "simulate_temp_sensor",
+]

@@ -1,0 +1,155 @@
+"""What the estimator assumes about its sensors and its model: one validated dataclass.
+
+Every noise is a 1-sigma in the unit its name carries. Process noises are per square root
+of a second (random walks), so a tick of dt seconds adds variance sigma^2 dt; the
+current-proportional terms (`*_rel`) scale with what the tick moved (charge counted, heat
+made), which is how a capacity or heat error shows up. Defaults are the ones tuned on the
+training and validation reference drives (docs/estimator.md says how); `validate` names
+the field in a one-line error.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, fields
+from typing import Any
+
+
+class EstimatorConfigError(ValueError):
+    """An estimator setting is invalid; the message names the field."""
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Sensor model, measurement and process noises, guards, sigma-point spread."""
+
+    # --- temperature sensor (reading = T_sensor + offset + noise, then quantised to step)
+    sensor_step_k: float = 1.0  # quantisation step q (0: not quantised)
+    sensor_noise_k: float = 0.02  # noise before the quantisation (and of an unquantised one)
+    sensor_lag_s: float = 0.0  # first-order lag time constant (0: none)
+    sensor_offset_k: float = 0.0  # known offset, taken off every reading
+    sensor_offset_sigma_k: float = 0.0  # > 0: learn an unknown offset with this prior sigma
+    edge_sigma_k: float = 0.01  # where a changed reading puts the truth, about the band edge
+    band_update: str = "edge"  # unchanged reading: "edge" (pull an estimate outside the band
+    # to the edge it crossed, nothing inside) or "truncate" (condition on the band each tick)
+    # --- other measurements
+    voltage_noise_v: float = 0.004  # cell voltage: sensor and TECM model error together
+    soc_bms_noise: float = 0.01  # BMS SOC as a fraction (1 % of SOC)
+    use_voltage: bool = True
+    voltage_corrects_rc: bool = False  # let the voltage correct U_RC1/U_RC2 (their heat!)
+    voltage_bias_sigma_v: float = 0.003  # > 0: a slow voltage bias state (OCV model error)
+    q_voltage_bias_v: float = 1e-4  # V/sqrt(s)
+    use_temp_sensor: bool = True
+    use_soc_bms: bool = True
+    init_soc_from_bms: bool = True  # the first tick's SOC from the BMS when it has one
+    # --- process noise
+    q_soc: float = 2e-6  # 1/sqrt(s)
+    q_soc_rel: float = 0.05  # of the charge counted in the tick (capacity error)
+    q_u_rc_v: float = 0.0  # V/sqrt(s), each RC branch (its variance is heat: E[U^2]/R)
+    q_temp_k: float = 1e-4  # K/sqrt(s)
+    q_temp_rel: float = 0.05  # of the tick's heating (heat model error)
+    q_ln_r_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(resistance factor)
+    q_ln_cooling_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(cooling factor)
+    q_sensor_offset_k: float = 0.0  # K/sqrt(s), drift of a learned offset
+    # --- initial uncertainty
+    soak_sigma_k: float = 0.1  # a pack at rest sits at ambient within this
+    u_rc_init_sigma_v: float = 1e-4  # at rest; under load |I| R_k of each branch is added
+    r_scale_init_sigma: float = 0.3  # of ln(resistance factor)
+    cooling_scale_init_sigma: float = 0.5  # of ln(cooling factor)
+    soc_init_sigma: float = 0.1  # a given start (resume, or a start from OCV under load)
+    # --- which parameters are learned; their sane band
+    learn_r_scale: bool = True
+    learn_cooling: bool = True  # only where the TECM has cooling (hA > 0)
+    r_scale_min: float = 0.3
+    r_scale_max: float = 3.0
+    cooling_scale_min: float = 0.1
+    cooling_scale_max: float = 10.0
+    # --- guards
+    rest_current_c: float = 0.05  # |cell current| below this C-rate counts as at rest
+    current_hold_s: float = 5.0  # a missing current is held this long, then taken as 0
+    nis_window_ticks: int = 30  # divergence test: NIS summed over this many ticks ...
+    nis_p: float = 1e-6  # ... above its chi-square quantile 1 - nis_p
+    divergence_ticks: int = 10  # ... for this many ticks in a row re-initialises
+    # --- unscented transform (Merwe scaled sigma points)
+    ukf_alpha: float = 1.0
+    ukf_beta: float = 2.0
+    ukf_kappa: float = 0.0
+
+    def __post_init__(self) -> None:
+        validate(self)
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> EstimatorConfig:
+        """Build from a plain dict; unknown keys are an error naming them."""
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(d) - known)
+        if unknown:
+            raise EstimatorConfigError(f"unknown estimator setting(s): {', '.join(unknown)}")
+        return cls(**d)
+
+    def replace(self, **changes: Any) -> EstimatorConfig:
+        """A copy with some fields changed (validated)."""
+        return EstimatorConfig(**{**self.to_dict(), **changes})
+
+
+_NON_NEGATIVE = (
+    "sensor_step_k", "sensor_noise_k", "sensor_lag_s", "sensor_offset_sigma_k", "edge_sigma_k",
+    "q_soc", "q_soc_rel", "q_u_rc_v", "q_temp_k", "q_temp_rel", "q_ln_r_scale",
+    "q_ln_cooling_scale", "q_sensor_offset_k", "rest_current_c", "current_hold_s",
+    "voltage_bias_sigma_v", "q_voltage_bias_v",
+)  # fmt: skip
+_POSITIVE = (
+    "voltage_noise_v", "soc_bms_noise", "soak_sigma_k", "u_rc_init_sigma_v",
+    "r_scale_init_sigma", "cooling_scale_init_sigma", "soc_init_sigma", "r_scale_min",
+    "cooling_scale_min", "ukf_alpha",
+)  # fmt: skip
+_BOOLS = (
+    "use_voltage", "use_temp_sensor", "use_soc_bms", "init_soc_from_bms", "learn_r_scale",
+    "learn_cooling", "voltage_corrects_rc",
+)  # fmt: skip
+_INTS = ("nis_window_ticks", "divergence_ticks")
+
+
+def validate(c: EstimatorConfig) -> None:
+    """Raise `EstimatorConfigError` naming the first invalid field."""
+    for name in _BOOLS:
+        if not isinstance(getattr(c, name), bool):
+            raise EstimatorConfigError(f"{name} must be true or false, got {getattr(c, name)!r}")
+    for name in _INTS:
+        v = getattr(c, name)
+        if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+            raise EstimatorConfigError(f"{name} must be an integer >= 1, got {v!r}")
+    for f in fields(c):
+        if f.name in _BOOLS or f.name in _INTS:
+            continue
+        v = getattr(c, f.name)
+        if f.name == "band_update":
+            continue
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise EstimatorConfigError(f"{f.name} must be a finite number, got {v!r}")
+    for name in _NON_NEGATIVE:
+        if getattr(c, name) < 0:
+            raise EstimatorConfigError(f"{name} must be >= 0, got {getattr(c, name)}")
+    for name in _POSITIVE:
+        if not getattr(c, name) > 0:
+            raise EstimatorConfigError(f"{name} must be > 0, got {getattr(c, name)}")
+    if not c.r_scale_min < 1.0 < c.r_scale_max:
+        raise EstimatorConfigError(
+            f"r_scale_min < 1 < r_scale_max required, got {c.r_scale_min} and {c.r_scale_max}"
+        )
+    if not c.cooling_scale_min < 1.0 < c.cooling_scale_max:
+        raise EstimatorConfigError(
+            "cooling_scale_min < 1 < cooling_scale_max required, got "
+            f"{c.cooling_scale_min} and {c.cooling_scale_max}"
+        )
+    if c.band_update not in ("edge", "truncate"):
+        raise EstimatorConfigError(
+            f"band_update must be 'edge' or 'truncate', got {c.band_update!r}"
+        )
+    if not 0.0 < c.nis_p < 0.5:
+        raise EstimatorConfigError(f"nis_p must be in (0, 0.5), got {c.nis_p}")
+    if not 0.0 < c.soc_bms_noise < 1.0:
+        raise EstimatorConfigError(f"soc_bms_noise must be in (0, 1), got {c.soc_bms_noise}")

@@ -1,0 +1,45 @@
+"""Which quantities the filter's state holds, in which order.
+
+Always the cell's [soc, u_rc1_v, u_rc2_v, temp_k]; then, as the configuration and the
+TECM ask, ln of the resistance factor, ln of the cooling factor (only where there is
+cooling to scale), the sensor's own temperature (a lagged sensor) and the sensor's offset
+(an unknown offset to learn) and a slow bias of the
+model's voltage (OCV error). The factors are held as logarithms so that a sigma point can
+never make a resistance or an hA negative, and a random walk in ln is a relative one.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .config import EstimatorConfig
+
+CELL_STATES = ("soc", "u_rc1_v", "u_rc2_v", "temp_k")
+
+
+@dataclass(frozen=True)
+class StateLayout:
+    names: tuple[str, ...]
+
+    @classmethod
+    def build(cls, config: EstimatorConfig, has_cooling: bool) -> StateLayout:
+        names = list(CELL_STATES)
+        if config.learn_r_scale:
+            names.append("ln_r_scale")
+        if config.learn_cooling and has_cooling:
+            names.append("ln_cooling_scale")
+        if config.sensor_lag_s > 0:
+            names.append("sensor_temp_k")
+        if config.sensor_offset_sigma_k > 0:
+            names.append("sensor_offset_k")
+        if config.voltage_bias_sigma_v > 0:
+            names.append("voltage_bias_v")
+        return cls(tuple(names))
+
+    @property
+    def n(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int | None:
+        """Position of a state, or None when this layout does not hold it."""
+        return self.names.index(name) if name in self.names else None

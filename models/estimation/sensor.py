@@ -1,0 +1,125 @@
+"""The temperature sensor as the filter sees it: first-order lag, offset, noise, quantisation.
+
+reading = Q(T_s + offset + n), Q rounding to the step q, n ~ N(0, sigma_n^2), and T_s the
+sensor's own temperature following the cell's with time constant tau (T_s = T without
+lag). A quantised reading is not a noisy measurement of T_s of variance q^2/12: it says
+the value lies in the band [r - q/2, r + q/2], and when it has just changed from the
+neighbouring step it says the value has just crossed the edge between them. So:
+
+- `band_moments`: a reading that did not change -> the mean and variance of a Gaussian
+  prior on the measured quantity conditioned on lying in the (noise-softened) band. Deep
+  inside the band that changes nothing; near or outside an edge it pulls in.
+- a reading that changed by one step -> a Gaussian measurement at the edge (the
+  estimator does that update with `edge_sigma_k` and the noise).
+- `lag_step`: the exact first-order lag over a tick for a cell temperature linear in time.
+
+The same `lag_step`, `quantise` are what `signals.simulate_temp_sensor` uses to make a
+sensor from truth, so the filter and the bench describe one sensor.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+_SQRT2 = math.sqrt(2.0)
+
+
+def quantise(x, step: float):
+    """Round to the nearest multiple of `step` (halves up); `step` 0 leaves x as it is."""
+    if step <= 0.0:
+        return x
+    return np.floor(np.asarray(x, dtype=float) / step + 0.5) * step
+
+
+def lag_step(ts0, t0, t1, dt: float, tau: float):
+    """Sensor temperature after dt for dT_s/dt = (T - T_s)/tau, T linear from t0 to t1.
+
+    T_s(dt) = T1 + (T_s0 - T0) e - (T1 - T0) tau/dt (1 - e), e = exp(-dt/tau); tau 0 gives
+    T_s = T1. Works on floats and arrays alike.
+    """
+    if tau <= 0.0:
+        return t1
+    a = dt / tau
+    e = math.exp(-a)
+    return t1 + (ts0 - t0) * e - (t1 - t0) * (-math.expm1(-a)) / a
+
+
+def _truncated_exponential(rate: float, width: float) -> tuple[float, float]:
+    """Mean and variance of a density ~ exp(-rate u) on [0, width] (rate >= 0)."""
+    x = rate * width
+    if x < 1e-6:  # flat: uniform on the band
+        return 0.5 * width, width * width / 12.0
+    if x > 50.0:  # the far edge does not matter
+        return 1.0 / rate, 1.0 / (rate * rate)
+    ex = math.expm1(x)
+    return 1.0 / rate - width / ex, 1.0 / (rate * rate) - width * width * (ex + 1.0) / (ex * ex)
+
+
+def _std_band_moments(alpha: float, beta: float) -> tuple[float, float, float]:
+    """Mean, variance and log-probability of a standard normal restricted to [alpha, beta].
+
+    Evaluated on the side where the restriction is in a tail (mirrored so the band's
+    centre is at or above the mean), so that far outside the prior (alpha of 30 or 300)
+    it returns the near edge, not NaN: there the density across the band is an
+    exponential of rate alpha.
+    """
+    if alpha + beta < 0.0:
+        m, v, lp = _std_band_moments(-beta, -alpha)
+        return -m, v, lp
+    qa = 0.5 * math.erfc(alpha / _SQRT2)  # upper tails: accurate where they are small
+    qb = 0.5 * math.erfc(beta / _SQRT2)
+    z = qa - qb
+    if qa == 0.0 or z < 1e-9 * qa:  # underflow far out, or a vanishingly thin band
+        m, v = _truncated_exponential(max(alpha, 0.0), beta - alpha)
+        logp = -0.5 * alpha * alpha - math.log(max(alpha, 1.0) * math.sqrt(2.0 * math.pi))
+        return alpha + m, v, logp
+    pa = math.exp(-0.5 * alpha * alpha)
+    pb = math.exp(-0.5 * beta * beta)
+    c = 1.0 / (math.sqrt(2.0 * math.pi) * z)
+    mean = (pa - pb) * c
+    var = 1.0 + (alpha * pa - beta * pb) * c - mean * mean
+    return mean, max(var, 1e-12), math.log(z)
+
+
+def band_moments(
+    mean: float, var: float, low: float, high: float, noise_var: float
+) -> tuple[float, float, float]:
+    """Posterior mean and variance of h ~ N(mean, var) given that h + n lies in [low, high],
+    n ~ N(0, noise_var); and the log-probability of that reading under the prior.
+
+    Exact for the Gaussian prior: with y = h + n ~ N(mean, var + noise_var) and
+    k = var / (var + noise_var), E[h | y in band] = mean + k (E[y | band] - mean) and
+    Var[h | band] = k^2 Var[y | band] + (1 - k) var.
+    """
+    sy2 = var + noise_var
+    sy = math.sqrt(sy2)
+    m, v, logp = _std_band_moments((low - mean) / sy, (high - mean) / sy)
+    k = var / sy2
+    return mean + k * sy * m, k * k * sy2 * v + (1.0 - k) * var, logp
+
+
+def band_distance(value: float, low: float, high: float) -> float:
+    """How far `value` lies outside [low, high] (0 inside): the band's innovation."""
+    if value < low:
+        return value - low
+    if value > high:
+        return value - high
+    return 0.0
+
+
+def band_of(reading: float, step: float) -> tuple[float, float]:
+    """The band a quantised reading stands for."""
+    return reading - 0.5 * step, reading + 0.5 * step
+
+
+def first_order_lag(time_s: NDArray[np.float64], temp: NDArray[np.float64], tau: float):
+    """A whole truth series through the lag, starting settled (T_s = T at the first sample)."""
+    out = np.empty(len(temp))
+    out[0] = temp[0]
+    t = np.asarray(time_s, dtype=float)
+    for k in range(1, len(temp)):
+        out[k] = lag_step(out[k - 1], temp[k - 1], temp[k], t[k] - t[k - 1], tau)
+    return out

@@ -1,0 +1,109 @@
+"""Unscented-transform pieces of the filter, built on filterpy's.
+
+filterpy's `UnscentedKalmanFilter` calls the process model once per sigma point in a
+Python loop (~240 us a tick of its own here); the estimator instead steps all sigma points
+through one vectorised `Tecm.step_many` and uses filterpy's `MerweScaledSigmaPoints`
+(weights) and `unscented_transform` (mean and covariance) around it. This module holds
+what sits between them: the sigma points drawn without a Python loop, the cross
+covariance, the scalar Kalman updates the measurements need, and the guard that keeps P
+symmetric positive definite.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from filterpy.kalman import MerweScaledSigmaPoints, unscented_transform
+from numpy.typing import NDArray
+
+__all__ = ["SigmaPoints", "ensure_spd", "scalar_update", "unscented_transform"]
+
+
+class SigmaPoints:
+    """Merwe scaled sigma points of an n-state (filterpy's weights and ordering)."""
+
+    def __init__(self, n: int, alpha: float, beta: float, kappa: float):
+        self._merwe = MerweScaledSigmaPoints(n, alpha=alpha, beta=beta, kappa=kappa)
+        self.n = n
+        self.wm: NDArray[np.float64] = self._merwe.Wm
+        self.wc: NDArray[np.float64] = self._merwe.Wc
+        self._gamma2 = alpha * alpha * (n + kappa)  # lambda + n
+        self._buf = np.empty((2 * n + 1, n))
+
+    def draw(self, x: NDArray[np.float64], p: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(2n+1, n) sigma points, rows x, x + U_k, x - U_k with U^T U = (lambda + n) P.
+
+        The same points as filterpy's `MerweScaledSigmaPoints.sigma_points` (tested),
+        without its per-state loop; raises numpy.linalg.LinAlgError if P is not SPD.
+        """
+        u = np.linalg.cholesky(self._gamma2 * p).T  # upper factor, rows are the offsets
+        s = self._buf
+        n = self.n
+        s[0] = x
+        np.add(x, u, out=s[1 : n + 1])
+        np.subtract(x, u, out=s[n + 1 :])
+        return s.copy()
+
+    def filterpy_points(self, x: NDArray[np.float64], p: NDArray[np.float64]):
+        """filterpy's own sigma points (tests compare `draw` with these)."""
+        return self._merwe.sigma_points(x, p)
+
+
+def cross_covariance(wc, dx: NDArray[np.float64], dz: NDArray[np.float64]) -> NDArray[np.float64]:
+    """P_xz of a scalar measurement: sum_i Wc_i dx_i dz_i, dx (2n+1, n), dz (2n+1,)."""
+    return (wc * dz) @ dx
+
+
+def scalar_update(
+    x: NDArray[np.float64],
+    p: NDArray[np.float64],
+    pxz: NDArray[np.float64],
+    s: float,
+    innovation: float,
+    frozen: NDArray[np.bool_] | None = None,
+) -> None:
+    """Kalman update for one scalar measurement, in place: K = P_xz / S, x += K nu,
+    P -= K K^T S (the same for a linear H, where P_xz = P H^T, and for the unscented case).
+
+    `frozen` states are not corrected by this measurement (a Schmidt, "consider", update:
+    their gain is zero, and P takes the Joseph form of that suboptimal gain,
+    P - K P_xz^T - P_xz K^T + K S K^T, so it stays an honest covariance).
+    """
+    k = pxz / s
+    if frozen is None:
+        x += k * innovation
+        p -= np.outer(k, pxz)
+        return
+    k[frozen] = 0.0
+    x += k * innovation
+    kp = np.outer(k, pxz)
+    p -= kp
+    p -= kp.T
+    p += s * np.outer(k, k)
+
+
+def ensure_spd(p: NDArray[np.float64], floor: NDArray[np.float64]) -> bool:
+    """Make P symmetric and positive definite in place; True if it needed more than that.
+
+    Symmetrised always. If a Cholesky factorisation fails or a variance falls below its
+    floor, the eigenvalues are lifted to at least the smallest floor and the diagonal to
+    its floor: a repair (counted by the caller), not the normal path.
+    """
+    p += p.T
+    p *= 0.5
+    diag = np.diagonal(p)
+    if np.all(diag >= floor):
+        try:
+            np.linalg.cholesky(p)
+            return False
+        except np.linalg.LinAlgError:
+            pass
+    if not np.all(np.isfinite(p)):
+        return True  # the caller re-initialises; nothing to repair
+    w, v = np.linalg.eigh(p)
+    w = np.maximum(w, float(np.min(floor)))
+    p[:] = (v * w) @ v.T
+    idx = np.diag_indices_from(p)
+    p[idx] = np.maximum(p[idx], floor)
+    p += p.T
+    p *= 0.5
+    return True
