@@ -30,8 +30,10 @@ class EstimatorConfig:
     sensor_offset_k: float = 0.0  # known offset, taken off every reading
     sensor_offset_sigma_k: float = 0.0  # > 0: learn an unknown offset with this prior sigma
     edge_sigma_k: float = 0.01  # where a changed reading puts the truth, about the band edge
-    band_update: str = "edge"  # unchanged reading: "edge" (pull an estimate outside the band
-    # to the edge it crossed, nothing inside) or "truncate" (condition on the band each tick)
+    band_update: str = "auto"  # "edge": a changed reading is a crossing of the band edge, an
+    # estimate that left the band is pulled to the edge it crossed, nothing inside; "soft":
+    # each reading's noise-softened band as a likelihood (a flickering, noisy sensor);
+    # "auto": edge while sensor_noise_k <= 0.05 sensor_step_k, else soft
     # --- other measurements
     voltage_noise_v: float = 0.004  # cell voltage: sensor and TECM model error together
     soc_bms_noise: float = 0.01  # BMS SOC as a fraction (1 % of SOC)
@@ -81,6 +83,13 @@ class EstimatorConfig:
     def to_dict(self) -> dict[str, Any]:
         return asdict(self)
 
+    @property
+    def band_mode(self) -> str:
+        """The band update in force ('edge' or 'soft'), `band_update` resolved."""
+        if self.band_update != "auto":
+            return self.band_update
+        return "edge" if self.sensor_noise_k <= 0.05 * self.sensor_step_k else "soft"
+
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> EstimatorConfig:
         """Build from a plain dict; unknown keys are an error naming them."""
@@ -92,7 +101,7 @@ class EstimatorConfig:
 
     def replace(self, **changes: Any) -> EstimatorConfig:
         """A copy with some fields changed (validated)."""
-        return EstimatorConfig(**{**self.to_dict(), **changes})
+        return EstimatorConfig.from_dict({**self.to_dict(), **changes})
 
 
 _NON_NEGATIVE = (
@@ -145,9 +154,9 @@ def validate(c: EstimatorConfig) -> None:
             "cooling_scale_min < 1 < cooling_scale_max required, got "
             f"{c.cooling_scale_min} and {c.cooling_scale_max}"
         )
-    if c.band_update not in ("edge", "truncate"):
+    if c.band_update not in ("auto", "edge", "soft"):
         raise EstimatorConfigError(
-            f"band_update must be 'edge' or 'truncate', got {c.band_update!r}"
+            f"band_update must be 'auto', 'edge' or 'soft', got {c.band_update!r}"
         )
     if not 0.0 < c.nis_p < 0.5:
         raise EstimatorConfigError(f"nis_p must be in (0, 0.5), got {c.nis_p}")

@@ -38,7 +38,7 @@ from .config import EstimatorConfig
 from .guard import DivergenceGuard
 from .initial import is_at_rest, soc_from_ocv
 from .layout import StateLayout
-from .sensor import band_distance, band_moments, band_of, lag_step
+from .sensor import band_distance, band_of, band_site, lag_step
 from .unscented import SigmaPoints, cross_covariance, ensure_spd, scalar_update, unscented_transform
 
 SCHEMA = "packtherm.estimator-state/1"
@@ -85,6 +85,7 @@ class Estimator:
         self._i_ts = lay.index("sensor_temp_k")
         self._i_off = lay.index("sensor_offset_k")
         self._i_meas = self._i_ts if self._i_ts is not None else 3  # what the sensor reads
+        self._band_mode = cfg.band_mode
         self._sp = SigmaPoints(n, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
         self._guard = DivergenceGuard(cfg.nis_window_ticks, cfg.nis_p, cfg.divergence_ticks)
         self._q_as = tecm.cell.capacity_ah * 3600.0
@@ -283,7 +284,8 @@ class Estimator:
             scalar_update(self.x, self.P, pxz, s, nu)
             return (nu, nu * nu / s), 1
         prev = self._prev_reading
-        if prev == prev and abs(abs(reading - prev) - q) < 1e-6 * q:
+        edge_mode = self._band_mode == "edge"
+        if edge_mode and prev == prev and abs(abs(reading - prev) - q) < 1e-6 * q:
             self.counters["edge_updates"] += 1
             s = s2 + noise2 + cfg.edge_sigma_k**2
             nu = 0.5 * (reading + prev) - m
@@ -291,20 +293,22 @@ class Estimator:
             return (nu, nu * nu / s), 1
         low, high = band_of(reading, q)
         d = band_distance(m, low, high)
-        if cfg.band_update == "edge":
+        if edge_mode:
             if d != 0.0:  # the estimate has left the band: the value is at the edge it crossed
                 self.counters["band_updates"] += 1
                 s = s2 + noise2 + cfg.edge_sigma_k**2
                 scalar_update(self.x, self.P, pxz, s, -d)
                 return (-d, d * d / s), 1
             return (0.0, 0.0), 1
-        if s2 > 0.0:
-            m_post, v_post, _ = band_moments(m, s2, low, high, noise2)
-            if v_post < s2:
-                self.counters["band_updates"] += 1
-                self.x += pxz * ((m_post - m) / s2)
-                self.P -= np.outer(pxz, pxz) * ((s2 - v_post) / (s2 * s2))
-        return (-d, d * d / (s2 + noise2 + 1e-12)), 1
+        g, h = band_site(m, low, high, max(math.sqrt(noise2), 1e-3 * q))
+        if h * s2 < 1e-9:  # a reading that agrees with the estimate: nothing new
+            return (0.0, 0.0), 1
+        self.counters["band_updates"] += 1
+        r = 1.0 / h  # the site as a pseudo-measurement z = m + g/H of variance 1/H
+        nu = g * r
+        s = s2 + r
+        scalar_update(self.x, self.P, pxz, s, nu)
+        return (nu, nu * nu / s), 1
 
     def _constrain(self) -> None:
         """SOC in [0, 1], factors in their band, P symmetric (repaired if it must be)."""

@@ -6,11 +6,13 @@ lag). A quantised reading is not a noisy measurement of T_s of variance q^2/12: 
 the value lies in the band [r - q/2, r + q/2], and when it has just changed from the
 neighbouring step it says the value has just crossed the edge between them. So:
 
-- `band_moments`: a reading that did not change -> the mean and variance of a Gaussian
-  prior on the measured quantity conditioned on lying in the (noise-softened) band. Deep
-  inside the band that changes nothing; near or outside an edge it pulls in.
-- a reading that changed by one step -> a Gaussian measurement at the edge (the
-  estimator does that update with `edge_sigma_k` and the noise).
+- `band_site`: a reading -> the gradient and curvature of its log-likelihood at the
+  estimate (the noise-softened band), a Newton step the estimator applies like a Kalman
+  update. Deep inside the band nothing happens, outside it pulls to the edge, near an edge
+  it weighs how likely the reading was: for a noisy sensor whose readings flicker.
+- a reading that changed by one step, from a sensor with little noise -> a Gaussian
+  measurement at the edge (the estimator does that update with `edge_sigma_k`); then an
+  estimate outside the band is pulled to the edge it crossed and nothing happens inside.
 - `lag_step`: the exact first-order lag over a tick for a cell temperature linear in time.
 
 The same `lag_step`, `quantise` are what `signals.simulate_temp_sensor` uses to make a
@@ -84,21 +86,20 @@ def _std_band_moments(alpha: float, beta: float) -> tuple[float, float, float]:
     return mean, max(var, 1e-12), math.log(z)
 
 
-def band_moments(
-    mean: float, var: float, low: float, high: float, noise_var: float
-) -> tuple[float, float, float]:
-    """Posterior mean and variance of h ~ N(mean, var) given that h + n lies in [low, high],
-    n ~ N(0, noise_var); and the log-probability of that reading under the prior.
+def band_site(mean: float, low: float, high: float, noise_sd: float) -> tuple[float, float]:
+    """What one reading says about h, as a Gaussian site at the estimate: (g, H), the gradient
+    and curvature of log L at h = `mean`, L(h) = P(h + n in [low, high]), n ~ N(0, noise_sd^2).
 
-    Exact for the Gaussian prior: with y = h + n ~ N(mean, var + noise_var) and
-    k = var / (var + noise_var), E[h | y in band] = mean + k (E[y | band] - mean) and
-    Var[h | band] = k^2 Var[y | band] + (1 - k) var.
+    With u = (x - h)/noise_sd restricted to the band's [alpha, beta], g = E[u] / sd and
+    H = (1 - Var[u]) / sd^2 (`_std_band_moments`, stable in the tails). L is log-concave,
+    so H >= 0. Deep inside a wide band g = H = 0: a reading that agrees with the estimate
+    says nothing new, however often it is repeated (a Gaussian truncated again and again
+    would grow ever surer). Outside it tends to a measurement at the edge of variance
+    sd^2; near an edge it weighs how likely the reading was.
     """
-    sy2 = var + noise_var
-    sy = math.sqrt(sy2)
-    m, v, logp = _std_band_moments((low - mean) / sy, (high - mean) / sy)
-    k = var / sy2
-    return mean + k * sy * m, k * k * sy2 * v + (1.0 - k) * var, logp
+    sd = noise_sd
+    m, v, _ = _std_band_moments((low - mean) / sd, (high - mean) / sd)
+    return m / sd, max(1.0 - v, 0.0) / (sd * sd)
 
 
 def band_distance(value: float, low: float, high: float) -> float:
