@@ -68,6 +68,7 @@ class EstimatorConfig:
     cooling_scale_max: float = 10.0
     # --- guards
     rest_current_c: float = 0.05  # |cell current| below this C-rate counts as at rest
+    max_current_c: float = 20.0  # a |cell current| above this C-rate is not a measurement
     current_hold_s: float = 5.0  # a missing current is held this long, then taken as 0
     nis_window_ticks: int = 30  # divergence test: NIS summed over this many ticks ...
     nis_p: float = 1e-6  # ... above its chi-square quantile 1 - nis_p
@@ -113,7 +114,7 @@ _NON_NEGATIVE = (
 _POSITIVE = (
     "voltage_noise_v", "soc_bms_noise", "soak_sigma_k", "u_rc_init_sigma_v",
     "r_scale_init_sigma", "cooling_scale_init_sigma", "soc_init_sigma", "r_scale_min",
-    "cooling_scale_min", "ukf_alpha",
+    "cooling_scale_min", "ukf_alpha", "max_current_c",
 )  # fmt: skip
 _BOOLS = (
     "use_voltage", "use_temp_sensor", "use_soc_bms", "init_soc_from_bms", "learn_r_scale",

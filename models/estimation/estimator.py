@@ -45,7 +45,7 @@ SCHEMA = "packtherm.estimator-state/1"
 INPUTS = ("current_a", "voltage_v", "temp_sensor_c", "soc_bms_pct", "ambient_c")
 COUNTERS = (
     "ticks", "predicted", "skipped_ticks", "resets", "spd_repairs", "edge_updates",
-    "band_updates", *(f"{k}_missing" for k in INPUTS),
+    "band_updates", "implausible", *(f"{k}_missing" for k in INPUTS),
 )  # fmt: skip
 _NAN = math.nan
 
@@ -95,6 +95,15 @@ class Estimator:
         floor = {"soc": 1e-12, "u_rc1_v": 1e-14, "u_rc2_v": 1e-14, "temp_k": 1e-10}
         self._floor = np.array([floor.get(name, 1e-10) for name in lay.names])
         self._q_diag = np.zeros(n)
+        cell, pack = tecm.cell, tecm.pack
+        i_max = cfg.max_current_c * cell.capacity_ah * pack.parallel
+        self._plausible = (
+            (-i_max, i_max),  # pack current
+            (0.0, 2.0 * cell.voltage_max_v * pack.series),  # pack voltage
+            (-60.0, 150.0),  # a cell temperature reading, degC
+            (-10.0, 110.0),  # BMS SOC, %
+            (-60.0, 100.0),  # ambient, degC
+        )
         # The voltage corrects SOC, the RC branches and the resistance factor, not the
         # temperatures: TECM voltage errors of a millivolt would otherwise be read as heat.
         frozen = ["temp_k", "ln_cooling_scale", "sensor_temp_k", "sensor_offset_k"]
@@ -139,6 +148,11 @@ class Estimator:
         self.counters["ticks"] += 1
         values = (current_a, voltage_v, temp_sensor_c, soc_bms_pct, ambient_c)
         vals = [_finite(v) for v in values]
+        for n, (lo, hi) in enumerate(self._plausible):
+            v = vals[n]
+            if v == v and not lo <= v <= hi:  # a physically impossible value is no measurement
+                vals[n] = _NAN
+                self.counters["implausible"] += 1
         for name, v in zip(INPUTS, vals, strict=True):
             if v == v:
                 self.ages_s[name] = 0.0
@@ -343,7 +357,7 @@ class Estimator:
         band_var = q * q / 12.0 + cfg.sensor_noise_k**2
         t_guess_k = amb_k if soaked else reading_k
         if cfg.init_soc_from_bms and bms == bms:
-            soc, soc_var = bms, cfg.soc_bms_noise**2
+            soc, soc_var = min(max(bms, 0.0), 1.0), cfg.soc_bms_noise**2
         elif cell_v == cell_v and i_cell == i_cell:
             soc, sd = soc_from_ocv(
                 cell, cell_v, t_guess_k - KELVIN, i_cell, cfg.voltage_noise_v, cfg.soc_init_sigma

@@ -74,9 +74,12 @@ def _std_band_moments(alpha: float, beta: float) -> tuple[float, float, float]:
     qa = 0.5 * math.erfc(alpha / _SQRT2)  # upper tails: accurate where they are small
     qb = 0.5 * math.erfc(beta / _SQRT2)
     z = qa - qb
-    if qa == 0.0 or z < 1e-9 * qa:  # underflow far out, or a vanishingly thin band
-        m, v = _truncated_exponential(max(alpha, 0.0), beta - alpha)
-        logp = -0.5 * alpha * alpha - math.log(max(alpha, 1.0) * math.sqrt(2.0 * math.pi))
+    if qa == 0.0 or z < 1e-9 * qa or beta - alpha < 1e-3:  # far out, or a thin band
+        width = beta - alpha
+        m, v = _truncated_exponential(max(alpha, 0.0), width)
+        # mass: phi(alpha) times the band's width, or the tail's phi(alpha) / alpha
+        reach = min(width, 1.0 / alpha) if alpha > 1.0 else width
+        logp = -0.5 * alpha * alpha + math.log(reach / math.sqrt(2.0 * math.pi))
         return alpha + m, v, logp
     pa = math.exp(-0.5 * alpha * alpha)
     pb = math.exp(-0.5 * beta * beta)
