@@ -339,6 +339,7 @@ class Tecm:
         cooling_scale: float | NDArray[np.float64] = 1.0,
         params_at: tuple[float, float] | None = None,
         ocv_temp_k: float | None = None,
+        capacity_scale: float | NDArray[np.float64] = 1.0,
     ) -> TecmSteps:
         """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
 
@@ -351,7 +352,7 @@ class Tecm:
         - `r_scale` multiplies R0, R1 and R2 and divides C1 and C2 after the lookup: an aged
           or mis-identified cell's resistance, with its time constants kept; the heat
           follows;
-        - `cooling_scale` multiplies hA;
+        - `cooling_scale` multiplies hA, `capacity_scale` the capacity (a faded cell);
         - `params_at=(soc, temp_k)` looks R, C, R0 at the end current and dOCV/dT up once
           at that point for all states instead of at each state's own: one lookup, and a
           state's temperature cannot change its resistance. With one time constant per
@@ -390,7 +391,7 @@ class Tecm:
         q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
         q_rev = -i_mean * temp0 * docv
         q = q_irr + q_rev
-        soc1 = soc - i_mean * dt_s / self._q_as
+        soc1 = soc - i_mean * dt_s / (self._q_as * np.asarray(capacity_scale, dtype=float))
         if self.cooling_w_per_k > 0.0:
             x = self.cooling_w_per_k * np.asarray(cooling_scale, dtype=float) * dt_s / self._mc
             decay, gain = _thermal_step_factors_many(x)

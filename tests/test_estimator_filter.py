@@ -221,7 +221,7 @@ def test_nan_measurements_are_skipped_counted_and_aged():
 
 def test_missing_current_is_held_then_taken_as_zero():
     tecm = Tecm(CELL, PACK)
-    cfg = EstimatorConfig(current_hold_s=3.0, use_soc_bms=False)
+    cfg = EstimatorConfig(current_hold_s=3.0, use_soc_bms=False, learn_capacity=False)
     est = Estimator(tecm, cfg)
     est.step(1.0, 100.0, NAN, 3.3 * 160, 25.0, 70.0, 25.0)
     soc = [est.step(1.0, NAN, NAN, 3.3 * 160, 25.0, NAN, 25.0).soc for _ in range(6)]

@@ -52,20 +52,25 @@ class EstimatorConfig:
     q_temp_rel: float = 0.05  # of the tick's heating (heat model error)
     q_ln_r_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(resistance factor)
     q_ln_cooling_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(cooling factor)
+    q_ln_capacity_scale: float = 1e-4  # 1/sqrt(s), random walk of ln(capacity factor)
     q_sensor_offset_k: float = 0.0  # K/sqrt(s), drift of a learned offset
     # --- initial uncertainty
     soak_sigma_k: float = 0.1  # a pack at rest sits at ambient within this
     u_rc_init_sigma_v: float = 1e-4  # at rest; under load |I| R_k of each branch is added
     r_scale_init_sigma: float = 0.3  # of ln(resistance factor)
     cooling_scale_init_sigma: float = 0.5  # of ln(cooling factor)
+    capacity_scale_init_sigma: float = 0.1  # of ln(capacity factor)
     soc_init_sigma: float = 0.1  # a given start (resume, or a start from OCV under load)
     # --- which parameters are learned; their sane band
     learn_r_scale: bool = True
     learn_cooling: bool = True  # only where the TECM has cooling (hA > 0)
+    learn_capacity: bool = True
     r_scale_min: float = 0.3
     r_scale_max: float = 3.0
     cooling_scale_min: float = 0.1
     cooling_scale_max: float = 10.0
+    capacity_scale_min: float = 0.5
+    capacity_scale_max: float = 1.5
     # --- guards
     rest_current_c: float = 0.05  # |cell current| below this C-rate counts as at rest
     max_current_c: float = 20.0  # a |cell current| above this C-rate is not a measurement
@@ -109,16 +114,17 @@ _NON_NEGATIVE = (
     "sensor_step_k", "sensor_noise_k", "sensor_lag_s", "sensor_offset_sigma_k", "edge_sigma_k",
     "q_soc", "q_soc_rel", "q_u_rc_v", "q_temp_k", "q_temp_rel", "q_ln_r_scale",
     "q_ln_cooling_scale", "q_sensor_offset_k", "rest_current_c", "current_hold_s",
-    "voltage_bias_sigma_v", "q_voltage_bias_v",
+    "voltage_bias_sigma_v", "q_voltage_bias_v", "q_ln_capacity_scale",
 )  # fmt: skip
 _POSITIVE = (
     "voltage_noise_v", "soc_bms_noise", "soak_sigma_k", "u_rc_init_sigma_v",
     "r_scale_init_sigma", "cooling_scale_init_sigma", "soc_init_sigma", "r_scale_min",
-    "cooling_scale_min", "ukf_alpha", "max_current_c",
+    "cooling_scale_min", "ukf_alpha", "max_current_c", "capacity_scale_init_sigma",
+    "capacity_scale_min",
 )  # fmt: skip
 _BOOLS = (
     "use_voltage", "use_temp_sensor", "use_soc_bms", "init_soc_from_bms", "learn_r_scale",
-    "learn_cooling", "voltage_corrects_rc",
+    "learn_cooling", "voltage_corrects_rc", "learn_capacity",
 )  # fmt: skip
 _INTS = ("nis_window_ticks", "divergence_ticks")
 
@@ -158,6 +164,11 @@ def validate(c: EstimatorConfig) -> None:
     if c.band_update not in ("auto", "edge", "soft"):
         raise EstimatorConfigError(
             f"band_update must be 'auto', 'edge' or 'soft', got {c.band_update!r}"
+        )
+    if not c.capacity_scale_min < 1.0 < c.capacity_scale_max:
+        raise EstimatorConfigError(
+            "capacity_scale_min < 1 < capacity_scale_max required, got "
+            f"{c.capacity_scale_min} and {c.capacity_scale_max}"
         )
     if not 0.0 < c.nis_p < 0.5:
         raise EstimatorConfigError(f"nis_p must be in (0, 0.5), got {c.nis_p}")

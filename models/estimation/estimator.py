@@ -65,6 +65,8 @@ class Estimate:
     r_scale_sigma: float
     cooling_scale: float  # learned factor on hA (1 where not learned)
     cooling_scale_sigma: float
+    capacity_scale: float  # learned factor on the capacity (1 where not learned)
+    capacity_scale_sigma: float
     sensor_offset_k: float
     innovations: dict[str, float]  # this tick's, NaN when the measurement was not used
     ages_s: dict[str, float]  # since each input was last valid (inf: never)
@@ -82,6 +84,7 @@ class Estimator:
         self._n = n = lay.n
         self._i_r = lay.index("ln_r_scale")
         self._i_c = lay.index("ln_cooling_scale")
+        self._i_q = lay.index("ln_capacity_scale")
         self._i_ts = lay.index("sensor_temp_k")
         self._i_off = lay.index("sensor_offset_k")
         self._i_meas = self._i_ts if self._i_ts is not None else 3  # what the sensor reads
@@ -92,6 +95,7 @@ class Estimator:
         self._mc = tecm.cell.thermal_mass_j_per_k
         self._ln_r_band = (math.log(cfg.r_scale_min), math.log(cfg.r_scale_max))
         self._ln_c_band = (math.log(cfg.cooling_scale_min), math.log(cfg.cooling_scale_max))
+        self._ln_q_band = (math.log(cfg.capacity_scale_min), math.log(cfg.capacity_scale_max))
         floor = {"soc": 1e-12, "u_rc1_v": 1e-14, "u_rc2_v": 1e-14, "temp_k": 1e-10}
         self._floor = np.array([floor.get(name, 1e-10) for name in lay.names])
         self._q_diag = np.zeros(n)
@@ -228,10 +232,12 @@ class Estimator:
         cell_t0 = sig[:, 3].copy() if self._i_ts is not None else None
         r_scale = np.exp(sig[:, self._i_r]) if self._i_r is not None else 1.0
         c_scale = np.exp(sig[:, self._i_c]) if self._i_c is not None else 1.0
+        q_scale = np.exp(sig[:, self._i_q]) if self._i_q is not None else 1.0
         amb = self._ambient_k if self._ambient_k == self._ambient_k else x[3]
         res = self.tecm.step_many(
             sig[:, 0], sig[:, 1], sig[:, 2], sig[:, 3], self._i_end, i1, dt, amb, rms,
             r_scale, c_scale, params_at=(min(max(x[0], 0.0), 1.0), x[3]), ocv_temp_k=x[3],
+            capacity_scale=q_scale,
         )  # fmt: skip
         if cell_t0 is not None:
             its = self._i_ts
@@ -251,6 +257,8 @@ class Estimator:
             q[self._i_r] = cfg.q_ln_r_scale**2 * dt
         if self._i_c is not None:
             q[self._i_c] = cfg.q_ln_cooling_scale**2 * dt
+        if self._i_q is not None:
+            q[self._i_q] = cfg.q_ln_capacity_scale**2 * dt
         if self._i_ts is not None:
             q[self._i_ts] = 1e-10 * dt
         if self._i_off is not None:
@@ -332,6 +340,8 @@ class Estimator:
             x[self._i_r] = min(max(x[self._i_r], self._ln_r_band[0]), self._ln_r_band[1])
         if self._i_c is not None:
             x[self._i_c] = min(max(x[self._i_c], self._ln_c_band[0]), self._ln_c_band[1])
+        if self._i_q is not None:
+            x[self._i_q] = min(max(x[self._i_q], self._ln_q_band[0]), self._ln_q_band[1])
         p = self.P
         p += p.T
         p *= 0.5
@@ -376,7 +386,16 @@ class Estimator:
         (_, r1, r2, _, _), _ = cell.rc_at(soc, t_guess_k - KELVIN, i_abs)
         p[1, 1] = cfg.u_rc_init_sigma_v**2 + (i_abs * r1) ** 2
         p[2, 2] = cfg.u_rc_init_sigma_v**2 + (i_abs * r2) ** 2
-        factors = (self._i_r, cfg.r_scale_init_sigma), (self._i_c, cfg.cooling_scale_init_sigma)
+        # (index, prior sigma of ln f, which mean is 1; see `_factor`): the resistance
+        # factor's mean, so the expected heat (linear in r) is the cell file's; the capacity
+        # factor's harmonic mean, so the expected SOC change (~ 1/capacity) is; the cooling
+        # factor's median: a temperature rise goes between c (early) and 1/c (steady), and
+        # the median biases it least either way (measured on the training drives)
+        factors = (
+            (self._i_r, cfg.r_scale_init_sigma, _MEAN),
+            (self._i_c, cfg.cooling_scale_init_sigma, _MEDIAN),
+            (self._i_q, cfg.capacity_scale_init_sigma, _HARMONIC),
+        )
         kept: tuple[tuple[int | None, float], ...] = ()
         if self._i_off is not None:
             kept += ((self._i_off, cfg.sensor_offset_sigma_k),)
@@ -386,11 +405,15 @@ class Estimator:
             if i is not None:
                 x[i] = self.x[i] if keep else 0.0
                 p[i, i] = sd * sd
-        for i, sd in factors:  # ln f ~ N(-sd^2/2, sd^2): the factor's mean is 1 (or kept)
+        for i, sd, kind in factors:  # ln f ~ N(-kind sd^2/2, sd^2): that mean is 1, or kept
             if i is not None:
-                x[i] = self.x[i] + 0.5 * (self.P[i, i] - sd * sd) if keep else -0.5 * sd * sd
-                p[i, i] = sd * sd
-        self._set_temperature(x, p, t_guess_k, cfg.soak_sigma_k**2 if soaked else band_var)
+                v = sd * sd
+                x[i] = self.x[i] + kind * 0.5 * (self.P[i, i] - v) if keep else -kind * 0.5 * v
+                p[i, i] = v
+        if soaked:
+            self._set_temperature(x, p, t_guess_k, cfg.soak_sigma_k**2)
+        else:  # under load a lagging sensor may trail the cell by ~0.1 K
+            self._set_temperature(x, p, t_guess_k, band_var, 0.01)
         self.x, self.P = x, p
         if soaked and use_reading:
             low, high = band_of(reading_k, q) if q > 0 else (reading_k, reading_k)
@@ -398,9 +421,8 @@ class Estimator:
             m = x[i] + (x[j] if j is not None else 0.0)
             var = p[i, i] + (p[j, j] if j is not None else 0.0) + cfg.sensor_noise_k**2
             if abs(band_distance(m, low, high)) > 4.0 * math.sqrt(var):  # not soaked after all
-                self._set_temperature(
-                    x, p, reading_k - x[j] if j is not None else reading_k, band_var
-                )
+                t0 = reading_k - x[j] if j is not None else reading_k
+                self._set_temperature(x, p, t0, band_var, 0.01)
             else:  # the soaked prior, then what the first reading's band adds to it
                 self._prev_reading = _NAN
                 self._update_temperature(reading_k)
@@ -408,15 +430,16 @@ class Estimator:
         self.initialised = True
         return True
 
-    def _set_temperature(self, x, p, temp_k: float, var: float) -> None:
-        """Cell (and sensor) temperature start: the sensor sits where the cell is."""
+    def _set_temperature(self, x, p, temp_k: float, var: float, lead_var: float = 0.0) -> None:
+        """Cell (and sensor) temperature start: the sensor sits where the cell is, the cell
+        ahead of a lagging sensor by up to `lead_var` (0 for a soaked pack)."""
         x[3], p[3, 3] = temp_k, var
         if self._i_ts is not None:
             its = self._i_ts
             x[its] = temp_k
             p[its, its] = var
             p[3, its] = p[its, 3] = var
-            p[3, 3] = var + 0.01  # the cell may lead a lagging sensor by ~0.1 K
+            p[3, 3] = var + lead_var
 
     def set_soc(self, soc: float, sigma: float) -> None:
         """Replace the SOC estimate (e.g. a persisted one after a long stop), uncorrelated."""
@@ -432,11 +455,13 @@ class Estimator:
         x, p = self.x, self.P
         if not self.initialised:
             return Estimate(
-                False, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN,
+                False, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN,
+                _NAN,
                 {}, dict(self.ages_s), self.counters["resets"], 0.0,
             )  # fmt: skip
-        r, r_sd = _factor(x, p, self._i_r)
-        c, c_sd = _factor(x, p, self._i_c)
+        r, r_sd = _factor(x, p, self._i_r, _MEAN)
+        c, c_sd = _factor(x, p, self._i_c, _MEDIAN)
+        q, q_sd = _factor(x, p, self._i_q, _HARMONIC)
         off = float(x[self._i_off]) if self._i_off is not None else self.config.sensor_offset_k
         return Estimate(
             True,
@@ -450,6 +475,8 @@ class Estimator:
             r_sd,
             c,
             c_sd,
+            q,
+            q_sd,
             off,
             {k: float(innov.get(k, _NAN)) for k in ("voltage_v", "temp_k", "soc")},
             dict(self.ages_s),
@@ -518,10 +545,17 @@ def _finite(v: Any) -> float:
     return f if math.isfinite(f) else _NAN
 
 
-def _factor(x, p, i: int | None) -> tuple[float, float]:
-    """A factor held as its logarithm, ln f ~ N(m, v): its mean exp(m + v/2) and 1-sigma."""
+_MEAN, _MEDIAN, _HARMONIC = 1.0, 0.0, -1.0
+
+
+def _factor(x, p, i: int | None, kind: float) -> tuple[float, float]:
+    """A factor held as its logarithm, ln f ~ N(m, v): exp(m + kind v/2) and its 1-sigma.
+
+    kind `_MEAN` (+1) is E[f], `_MEDIAN` (0) exp(m), `_HARMONIC` (-1) 1/E[1/f]: the one that
+    sets what the factor acts on in expectation (see `_try_initialise`); all start at 1.
+    """
     if i is None:
         return 1.0, 0.0
     v = p[i, i]
-    f = math.exp(x[i] + 0.5 * v)
+    f = math.exp(x[i] + kind * 0.5 * v)
     return f, f * math.sqrt(math.expm1(v))

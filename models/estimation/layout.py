@@ -2,7 +2,7 @@
 
 Always the cell's [soc, u_rc1_v, u_rc2_v, temp_k]; then, as the configuration and the
 TECM ask, ln of the resistance factor, ln of the cooling factor (only where there is
-cooling to scale), the sensor's own temperature (a lagged sensor) and the sensor's offset
+cooling to scale), ln of the capacity factor (a faded cell), the sensor's own temperature (a lagged sensor) and the sensor's offset
 (an unknown offset to learn) and a slow bias of the
 model's voltage (OCV error). The factors are held as logarithms so that a sigma point can
 never make a resistance or an hA negative, and a random walk in ln is a relative one.
@@ -28,6 +28,8 @@ class StateLayout:
             names.append("ln_r_scale")
         if config.learn_cooling and has_cooling:
             names.append("ln_cooling_scale")
+        if config.learn_capacity:
+            names.append("ln_capacity_scale")
         if config.sensor_lag_s > 0:
             names.append("sensor_temp_k")
         if config.sensor_offset_sigma_k > 0:

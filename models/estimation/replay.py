@@ -69,7 +69,8 @@ class ReplayResult:
 COLUMNS = (
     "time_s", "temp_true_c", "temp_sensor_c", "temp_open_loop_c", "temp_est_c",
     "temp_est_sigma_k", "soc_true_pct", "soc_bms_pct", "soc_open_loop_pct", "soc_est_pct",
-    "soc_est_sigma_pct", "r_scale_est", "cooling_scale_est", "sensor_offset_est_k",
+    "soc_est_sigma_pct", "r_scale_est", "cooling_scale_est", "capacity_scale_est",
+    "sensor_offset_est_k",
     "innovation_voltage_mv", "resets",
 )  # fmt: skip
 
@@ -134,6 +135,7 @@ def replay_drive(
             out["soc_est_sigma_pct"][k] = 100.0 * e.soc_sigma
             out["r_scale_est"][k] = e.r_scale
             out["cooling_scale_est"][k] = e.cooling_scale
+            out["capacity_scale_est"][k] = e.capacity_scale
             out["sensor_offset_est_k"][k] = e.sensor_offset_k
             out["innovation_voltage_mv"][k] = 1e3 * e.innovations.get("voltage_v", math.nan)
             out["resets"][k] = e.resets
@@ -205,6 +207,8 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "r_scale_sigma": e.r_scale_sigma,
             "cooling_scale": e.cooling_scale,
             "cooling_scale_sigma": e.cooling_scale_sigma,
+            "capacity_scale": e.capacity_scale,
+            "capacity_scale_sigma": e.capacity_scale_sigma,
             "sensor_offset_k": e.sensor_offset_k,
         },
         "resets": est.counters["resets"],

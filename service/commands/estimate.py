@@ -36,7 +36,7 @@ from ..plot_estimate import plot_estimate
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 _DIGITS = {"time_s": 3, "temp_est_sigma_k": 5, "soc_est_sigma_pct": 4, "r_scale_est": 5,
-           "cooling_scale_est": 5, "sensor_offset_est_k": 4, "innovation_voltage_mv": 3,
+           "cooling_scale_est": 5, "capacity_scale_est": 5, "sensor_offset_est_k": 4, "innovation_voltage_mv": 3,
            "resets": 0}  # fmt: skip
 
 

@@ -1,0 +1,295 @@
+"""Kalman-corrected TECM against physics truth on the reference drives (issue 12).
+
+    python bench/bench_estimator.py [--drives DIR] [--split test] [--out FILE] [--offcentre]
+
+Reads the drive list from DIR/manifest.json (`tools/reference_drives.py`: per drive its
+split, pack, cooling_w_per_k, driver, ambient_c and csv; default out/reference-drives) and
+runs, on every drive of the chosen split(s), the estimator and the open-loop TECM
+(`packtherm.models.estimation.replay.replay_drive`, what `packtherm estimate` runs):
+
+- nominal: the bundled cell, a 1 degC sensor;
+- mis-set: r=1.3, capacity=0.9 (and cooling=0.5 on cooled drives) given to both;
+- realistic sensor: 0.1 K noise before the 1 degC quantisation, +0.3 K offset (learned,
+  prior 0.5 K), 20 s lag, a 60 s dropout at 40 % of the drive; nominal and mis-set cell;
+- SOC from a start 10 % too high, with the BMS SOC as a measurement and from voltage alone.
+
+The BMS SOC is the truth with a Gauss-Markov error (0.5 %, 600 s) at 0.5 % resolution.
+Cost: the median per-tick cost of predict + update over every nominal tick, beside one
+`Tecm.step` of the same cell timed in the same run. `--offcentre` adds drives that start
+soaked at 25.3 and 24.6 degC (built with `packtherm simulate` and `packtherm reference
+drive` into --work, cached), whose start is not a band centre of the 1 degC sensor.
+Writes bench/results/estimator.json and prints the tables with the targets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import statistics
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from packtherm.deploy import bundled
+from packtherm.drivers.csv_log import read_drive_log
+from packtherm.models.cell_params import load_cell_parameters
+from packtherm.models.estimation import EstimatorConfig
+from packtherm.models.estimation.replay import BmsSpec, Perturbation, SensorSpec, replay_drive
+from packtherm.models.tecm import KELVIN, PackLayout, Tecm
+
+ROOT = Path(__file__).resolve().parents[1]
+CELL = bundled("cells/lfp-20ah.yaml")
+BMS = BmsSpec(error_sigma_pct=0.5, error_tau_s=600.0, resolution_pct=0.5)
+REAL_NOISE_K, REAL_OFFSET_K, REAL_LAG_S, REAL_DROPOUT_S, LEARN_OFFSET_K = 0.1, 0.3, 20.0, 60.0, 0.5
+SOC_START_ERROR_PCT = 10.0
+OFFCENTRE = (
+    # name, cycle, driver, ambient, vehicle, pack, cooling, seed
+    ("offc-bus-5p-aggr-25.3c-cool", "bus-route", "aggressive", 25.3, "city-bus-160s5p.yaml",
+     "160S5P", 1.0, 41),
+    ("offc-bus-5p-gentle-24.6c-ins", "bus-route", "gentle", 24.6, "city-bus-160s5p.yaml",
+     "160S5P", 0.0, 42),
+)  # fmt: skip
+TARGETS = {
+    "nominal_rmse_k": 0.05,
+    "nominal_max_k": 0.15,
+    "misset_rmse_k": 0.1,
+    "misset_open_loop_ratio": 3.0,  # open-loop RMSE / estimate RMSE, high-load drives
+    "r_ratio_tolerance": 0.02,  # |(r_misset / r_nominal) * 1.3 - 1| after 600 s
+    "soc_bms_1pct_s": 60.0,
+    "cost_median_us": 200.0,
+}
+HIGH_LOAD_C = 2.0  # a drive whose cells see more than 2C somewhere is "high-load"
+
+
+def load_records(drives_dir: Path, splits: list[str]) -> list[dict[str, Any]]:
+    manifest = drives_dir / "manifest.json"
+    if not manifest.is_file():
+        raise SystemExit(f"{manifest}: no manifest (build it with tools/reference_drives.py)")
+    data = json.loads(manifest.read_text())
+    recs = [d for d in data["drives"] if d["split"] in splits]
+    missing = [
+        d["name"] for d in recs if not (drives_dir / d.get("csv", d["name"] + ".csv")).is_file()
+    ]
+    if missing:
+        raise SystemExit(f"{drives_dir}: drives listed but absent: {', '.join(missing)}")
+    return recs
+
+
+def build_offcentre(work: Path) -> list[dict[str, Any]]:
+    """The off-centre drives (simulated, then through the physics cell); cached in work."""
+    from packtherm.service.cli import main as packtherm
+
+    work.mkdir(parents=True, exist_ok=True)
+    recs = []
+    for name, cycle, driver, ambient, vehicle, pack, cooling, seed in OFFCENTRE:
+        ref = work / f"{name}.csv"
+        if not ref.exists():
+            sim = work / "sim" / name
+            for argv in (
+                ["simulate", "--cycle", cycle, "--driver", driver, "--ambient", ambient, "--soc",
+                 0.85, "--seed", seed, "--vehicle", ROOT / "deploy" / "vehicles" / vehicle,
+                 "--cooling", cooling, "--out", sim],
+                ["reference", "drive", "--from", sim / "drive.csv", "--pack", pack, "--cooling",
+                 cooling, "--out", ref],
+            ):  # fmt: skip
+                if packtherm([str(a) for a in argv]) != 0:
+                    raise SystemExit(f"packtherm {argv[0]} failed for {name}")
+        recs.append({"name": name, "split": "offcentre", "pack": pack, "driver": driver,
+                     "cooling_w_per_k": cooling, "ambient_c": ambient, "csv": ref.name,
+                     "dir": str(work)})  # fmt: skip
+    return recs
+
+
+def cases(rec: dict[str, Any], duration_s: float) -> dict[str, dict[str, Any]]:
+    """The runs of one drive: name -> replay_drive arguments and estimator settings."""
+    cooled = rec["cooling_w_per_k"] > 0
+    misset = Perturbation(1.3, 0.9, 0.5 if cooled else 1.0)
+    a = 0.4 * duration_s
+    real = SensorSpec(1.0, REAL_NOISE_K, REAL_LAG_S, REAL_OFFSET_K, ((a, a + REAL_DROPOUT_S - 1),))
+    real_cfg = {"sensor_noise_k": REAL_NOISE_K, "sensor_lag_s": REAL_LAG_S,
+                "sensor_offset_sigma_k": LEARN_OFFSET_K}  # fmt: skip
+    return {
+        "nominal": {},
+        "misset": {"perturb": misset},
+        "real_nominal": {"sensor": real, "cfg": real_cfg},
+        "real_misset": {"sensor": real, "perturb": misset, "cfg": real_cfg},
+        "soc_bms": {"soc_start_error_pct": SOC_START_ERROR_PCT},
+        "soc_voltage": {"soc_start_error_pct": SOC_START_ERROR_PCT, "cfg": {"use_soc_bms": False}},
+    }
+
+
+def run_drive(rec, drives_dir: Path, base: EstimatorConfig, cell, seed: int) -> dict[str, Any]:
+    log = read_drive_log(Path(rec.get("dir", drives_dir)) / rec.get("csv", rec["name"] + ".csv"))
+    pack = PackLayout.parse(rec["pack"])
+    t = log["time_s"]
+    peak_c = float(np.max(np.abs(log["current_a"]))) / pack.parallel / cell.capacity_ah
+    out: dict[str, Any] = {"pack": rec["pack"], "cooling_w_per_k": rec["cooling_w_per_k"],
+                           "ambient_c": rec["ambient_c"], "driver": rec["driver"],
+                           "duration_s": float(t[-1] - t[0]), "peak_c_rate": peak_c,
+                           "high_load": peak_c > HIGH_LOAD_C}  # fmt: skip
+    tables = {}
+    for name, c in cases(rec, float(t[-1] - t[0])).items():
+        cfg = base.replace(**c.get("cfg", {}))
+        res = replay_drive(
+            log, cell, pack, rec["cooling_w_per_k"], cfg, c.get("sensor", SensorSpec()), BMS,
+            c.get("perturb", Perturbation()), c.get("soc_start_error_pct", 0.0), seed,
+        )  # fmt: skip
+        tables[name] = res.table
+        out[name] = res.report
+    # learned resistance factor, mis-set over nominal, against 1/1.3 from 10 minutes on
+    ratio = tables["misset"]["r_scale_est"] / tables["nominal"]["r_scale_est"]
+    late = tables["misset"]["time_s"] - t[0] >= 600.0
+    dev = np.abs(ratio[late] * 1.3 - 1.0)
+    out["r_ratio_max_dev"] = float(np.max(dev)) if dev.size else math.nan
+    out["r_ratio_end"] = float(ratio[-1])
+    out["soc_voltage_path"] = _soc_path(tables["soc_voltage"])
+    return out
+
+
+def _soc_path(tab) -> dict[str, float]:
+    """Where the voltage-only SOC got to: error at 5/10/20 minutes and the end, SOC range."""
+    t = tab["time_s"] - tab["time_s"][0]
+    err = tab["soc_est_pct"] - tab["soc_true_pct"]
+    out = {
+        f"err_{m}min_pct": float(np.interp(60 * m, t, err)) for m in (5, 10, 20) if t[-1] >= 60 * m
+    }
+    out["err_end_pct"] = float(err[-1])
+    out["soc_true_range_pct"] = [
+        float(np.min(tab["soc_true_pct"])),
+        float(np.max(tab["soc_true_pct"])),
+    ]
+    return out
+
+
+def tecm_step_cost_us(cell, repeats: int = 5) -> float:
+    """Median cost of one `Tecm.step` (the scalar 1 Hz path), same cell, same run."""
+    model = Tecm(cell, PackLayout(160, 5), 1.0)
+    rng = np.random.default_rng(0)
+    cur = np.clip(np.cumsum(rng.normal(0, 5, 3000)), -80, 80).tolist()
+    per = []
+    for _ in range(repeats):
+        state = model.rest_state(0.7, 25.0)
+        step = model.step
+        t0 = time.perf_counter()
+        for i in cur:
+            state = step(state, i, 1.0, 298.15).state
+        per.append((time.perf_counter() - t0) / len(cur) * 1e6)
+    return statistics.median(per)
+
+
+def check(results: dict[str, Any]) -> dict[str, Any]:
+    """Which targets hold on which drive."""
+    out: dict[str, Any] = {}
+    for name, r in results["drives"].items():
+        n, m = r["nominal"]["temperature_k"], r["misset"]["temperature_k"]
+        rn, rm = r["real_nominal"]["temperature_k"], r["real_misset"]["temperature_k"]
+        c = {
+            "nominal_rmse": n["estimate"]["rmse"] <= TARGETS["nominal_rmse_k"],
+            "nominal_max": n["estimate"]["max"] <= TARGETS["nominal_max_k"],
+            "nominal_beats_sensor": n["estimate"]["rmse"] < n["sensor"]["rmse"],
+            "nominal_not_worse_than_open_loop": n["estimate"]["rmse"] <= n["open_loop"]["rmse"],
+            "misset_rmse": m["estimate"]["rmse"] <= TARGETS["misset_rmse_k"],
+            "r_ratio_within_2pct": r["r_ratio_max_dev"] <= TARGETS["r_ratio_tolerance"],
+            "real_beats_sensor": rn["estimate"]["rmse"] < rn["sensor"]["rmse"]
+            and rm["estimate"]["rmse"] < rm["sensor"]["rmse"],
+            "real_beats_open_loop": rn["estimate"]["rmse"] < rn["open_loop"]["rmse"]
+            and rm["estimate"]["rmse"] < rm["open_loop"]["rmse"],
+            "soc_bms_1pct_in_60s": r["soc_bms"]["soc_pct"]["time_to_1pct_s"]
+            <= TARGETS["soc_bms_1pct_s"],
+        }
+        if r["high_load"]:
+            ratio = m["open_loop"]["rmse"] / max(m["estimate"]["rmse"], 1e-12)
+            c["misset_3x_better_than_open_loop"] = ratio >= TARGETS["misset_open_loop_ratio"]
+        out[name] = c
+    return out
+
+
+def print_tables(results: dict[str, Any], checks: dict[str, Any]) -> None:
+    def f(x, d=3):
+        return "nan" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
+
+    print("\nTemperature RMSE / max [K] (sensor | open loop | estimate); r ratio = learned factor "
+          "mis-set/nominal x 1.3 - 1, max after 10 min")  # fmt: skip
+    head = (f"{'drive':34s} {'case':13s} {'sensor':>13s} {'open loop':>13s} {'estimate':>13s} "
+            f"{'r end':>6s} {'c end':>6s} {'resets':>6s}")  # fmt: skip
+    print(head)
+    for name, r in results["drives"].items():
+        for case in ("nominal", "misset", "real_nominal", "real_misset"):
+            t = r[case]["temperature_k"]
+            cell = lambda k: f"{f(t[k]['rmse'])}/{f(t[k]['max'])}"  # noqa: E731
+            print(f"{name:34s} {case:13s} {cell('sensor'):>13s} {cell('open_loop'):>13s} "
+                  f"{cell('estimate'):>13s} {f(r[case]['end']['r_scale']):>6s} "
+                  f"{f(r[case]['end']['cooling_scale'], 2):>6s} {r[case]['resets']:>6d}")  # fmt: skip
+        print(f"{'':34s} r ratio dev {f(r['r_ratio_max_dev'], 4)}; SOC: BMS within 1 % after "
+              f"{f(r['soc_bms']['soc_pct']['time_to_1pct_s'], 0)} s, voltage only "
+              f"{f(r['soc_voltage']['soc_pct']['time_to_1pct_s'], 0)} s (end error "
+              f"{f(r['soc_voltage_path']['err_end_pct'], 2)} %); failed: "
+              f"{', '.join(k for k, v in checks[name].items() if not v) or 'none'}")  # fmt: skip
+    c = results["cost"]
+    print(f"\ncost per tick (predict + update), median {c['estimator_median_us']:.1f} us, p90 "
+          f"{c['estimator_p90_us']:.1f} us; one Tecm.step {c['tecm_step_us']:.2f} us "
+          f"(ratio {c['ratio_to_tecm_step']:.1f}); load average {c['load_average']}")  # fmt: skip
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--drives", type=Path, default=ROOT / "out" / "reference-drives")
+    ap.add_argument("--split", nargs="+", default=["test"], choices=("train", "val", "test"))
+    ap.add_argument("--only", nargs="+", help="drive names (default: all of the split)")
+    ap.add_argument("--offcentre", action="store_true", help="add the off-centre start drives")
+    ap.add_argument("--work", type=Path, default=ROOT / "out" / "estimator-bench")
+    ap.add_argument("--config", type=Path, help="estimator settings YAML over the defaults")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "estimator.json")
+    args = ap.parse_args()
+    base = EstimatorConfig()
+    if args.config:
+        from packtherm.models.yaml_file import read_yaml_mapping
+
+        base = base.replace(**read_yaml_mapping(args.config, SystemExit))
+    cell = load_cell_parameters(CELL)
+    recs = load_records(args.drives, args.split)
+    if args.only:
+        recs = [r for r in recs if r["name"] in set(args.only)]
+    if args.offcentre:
+        recs += build_offcentre(args.work)
+    results: dict[str, Any] = {"drives": {}, "splits": args.split, "drives_dir": str(args.drives)}
+    for k, rec in enumerate(recs):
+        t0 = time.perf_counter()
+        results["drives"][rec["name"]] = run_drive(rec, args.drives, base, cell, args.seed + k)
+        print(f"[{rec['name']}] {time.perf_counter() - t0:.1f} s", file=sys.stderr, flush=True)
+    costs = [r["nominal"]["cost_per_tick_us"] for r in results["drives"].values()]
+    ticks = sum(c["ticks"] for c in costs)
+    step_us = tecm_step_cost_us(cell)
+    med = statistics.median([c["median"] for c in costs])
+    results["cost"] = {
+        "estimator_median_us": med,
+        "estimator_p90_us": statistics.median([c["p90"] for c in costs]),
+        "ticks": ticks,
+        "tecm_step_us": step_us,
+        "ratio_to_tecm_step": med / step_us,
+        "load_average": [round(x, 2) for x in os.getloadavg()],
+        "note": "median over drives of each drive's median per-tick wall time, same run",
+    }
+    checks = check(results)
+    results["checks"] = checks
+    results["targets"] = TARGETS
+    results["config"] = base.to_dict()
+    results["command"] = "python bench/bench_estimator.py " + " ".join(sys.argv[1:])
+    results["all_hold"] = all(all(c.values()) for c in checks.values()) and (
+        med <= TARGETS["cost_median_us"]
+    )
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=1, default=float) + "\n")
+    print_tables(results, checks)
+    print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
