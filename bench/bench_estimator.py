@@ -40,7 +40,7 @@ from packtherm.drivers.csv_log import read_drive_log
 from packtherm.models.cell_params import load_cell_parameters
 from packtherm.models.estimation import EstimatorConfig
 from packtherm.models.estimation.replay import BmsSpec, Perturbation, SensorSpec, replay_drive
-from packtherm.models.tecm import KELVIN, PackLayout, Tecm
+from packtherm.models.tecm import PackLayout, Tecm
 
 ROOT = Path(__file__).resolve().parents[1]
 CELL = bundled("cells/lfp-20ah.yaml")
@@ -63,7 +63,7 @@ TARGETS = {
     "soc_bms_1pct_s": 60.0,
     "cost_median_us": 200.0,
 }
-HIGH_LOAD_C = 2.0  # a drive whose cells see more than 2C somewhere is "high-load"
+HIGH_LOAD_PACK = "160S5P"  # the "high-load" pack (cells to ~4.7C)
 
 
 def load_records(drives_dir: Path, splits: list[str]) -> list[dict[str, Any]]:
@@ -131,7 +131,7 @@ def run_drive(rec, drives_dir: Path, base: EstimatorConfig, cell, seed: int) -> 
     out: dict[str, Any] = {"pack": rec["pack"], "cooling_w_per_k": rec["cooling_w_per_k"],
                            "ambient_c": rec["ambient_c"], "driver": rec["driver"],
                            "duration_s": float(t[-1] - t[0]), "peak_c_rate": peak_c,
-                           "high_load": peak_c > HIGH_LOAD_C}  # fmt: skip
+                           "high_load": rec["pack"] == HIGH_LOAD_PACK}  # fmt: skip
     tables = {}
     for name, c in cases(rec, float(t[-1] - t[0])).items():
         cfg = base.replace(**c.get("cfg", {}))
@@ -221,9 +221,10 @@ def print_tables(results: dict[str, Any], checks: dict[str, Any]) -> None:
     for name, r in results["drives"].items():
         for case in ("nominal", "misset", "real_nominal", "real_misset"):
             t = r[case]["temperature_k"]
-            cell = lambda k: f"{f(t[k]['rmse'])}/{f(t[k]['max'])}"  # noqa: E731
-            print(f"{name:34s} {case:13s} {cell('sensor'):>13s} {cell('open_loop'):>13s} "
-                  f"{cell('estimate'):>13s} {f(r[case]['end']['r_scale']):>6s} "
+            sens, ol, est = (f"{f(t[k]['rmse'])}/{f(t[k]['max'])}" for k in
+                             ("sensor", "open_loop", "estimate"))  # fmt: skip
+            print(f"{name:34s} {case:13s} {sens:>13s} {ol:>13s} "
+                  f"{est:>13s} {f(r[case]['end']['r_scale']):>6s} "
                   f"{f(r[case]['end']['cooling_scale'], 2):>6s} {r[case]['resets']:>6d}")  # fmt: skip
         print(f"{'':34s} r ratio dev {f(r['r_ratio_max_dev'], 4)}; SOC: BMS within 1 % after "
               f"{f(r['soc_bms']['soc_pct']['time_to_1pct_s'], 0)} s, voltage only "

@@ -36,7 +36,9 @@ class EstimatorConfig:
     # "auto": edge while sensor_noise_k <= 0.05 sensor_step_k, else soft
     # --- other measurements
     voltage_noise_v: float = 0.004  # cell voltage: sensor and TECM model error together
-    soc_bms_noise: float = 0.01  # BMS SOC as a fraction (1 % of SOC)
+    soc_bms_noise: float = 0.003  # BMS SOC's white part, as a fraction (resolution, jitter)
+    soc_bms_bias_sigma: float = 0.005  # > 0: its slowly wandering error, a Gauss-Markov state
+    soc_bms_bias_tau_s: float = 600.0  # ... with this correlation time
     use_voltage: bool = True
     voltage_corrects_rc: bool = False  # let the voltage correct U_RC1/U_RC2 (their heat!)
     voltage_bias_sigma_v: float = 0.003  # > 0: a slow voltage bias state (OCV model error)
@@ -44,6 +46,8 @@ class EstimatorConfig:
     use_temp_sensor: bool = True
     use_soc_bms: bool = True
     init_soc_from_bms: bool = True  # the first tick's SOC from the BMS when it has one
+    bms_soc_fresh_s: float = 30.0  # while the BMS SOC is this fresh, the voltage does not
+    # correct SOC (on LFP's plateau a millivolt of OCV error is percents of SOC)
     # --- process noise
     q_soc: float = 2e-6  # 1/sqrt(s)
     q_soc_rel: float = 0.05  # of the charge counted in the tick (capacity error)
@@ -59,7 +63,7 @@ class EstimatorConfig:
     u_rc_init_sigma_v: float = 1e-4  # at rest; under load |I| R_k of each branch is added
     r_scale_init_sigma: float = 0.3  # of ln(resistance factor)
     cooling_scale_init_sigma: float = 0.5  # of ln(cooling factor)
-    capacity_scale_init_sigma: float = 0.1  # of ln(capacity factor)
+    capacity_scale_init_sigma: float = 0.05  # of ln(capacity factor)
     soc_init_sigma: float = 0.1  # a given start (resume, or a start from OCV under load)
     # --- which parameters are learned; their sane band
     learn_r_scale: bool = True
@@ -114,13 +118,14 @@ _NON_NEGATIVE = (
     "sensor_step_k", "sensor_noise_k", "sensor_lag_s", "sensor_offset_sigma_k", "edge_sigma_k",
     "q_soc", "q_soc_rel", "q_u_rc_v", "q_temp_k", "q_temp_rel", "q_ln_r_scale",
     "q_ln_cooling_scale", "q_sensor_offset_k", "rest_current_c", "current_hold_s",
-    "voltage_bias_sigma_v", "q_voltage_bias_v", "q_ln_capacity_scale",
+    "voltage_bias_sigma_v", "q_voltage_bias_v", "q_ln_capacity_scale", "soc_bms_bias_sigma",
+    "bms_soc_fresh_s",
 )  # fmt: skip
 _POSITIVE = (
     "voltage_noise_v", "soc_bms_noise", "soak_sigma_k", "u_rc_init_sigma_v",
     "r_scale_init_sigma", "cooling_scale_init_sigma", "soc_init_sigma", "r_scale_min",
     "cooling_scale_min", "ukf_alpha", "max_current_c", "capacity_scale_init_sigma",
-    "capacity_scale_min",
+    "capacity_scale_min", "soc_bms_bias_tau_s",
 )  # fmt: skip
 _BOOLS = (
     "use_voltage", "use_temp_sensor", "use_soc_bms", "init_soc_from_bms", "learn_r_scale",

@@ -110,11 +110,17 @@ class Estimator:
         )
         # The voltage corrects SOC, the RC branches and the resistance factor, not the
         # temperatures: TECM voltage errors of a millivolt would otherwise be read as heat.
+        # Nor the capacity (learned from the BMS SOC against the coulomb count), nor SOC
+        # while the BMS SOC is fresh (`bms_soc_fresh_s`).
         frozen = ["temp_k", "ln_cooling_scale", "sensor_temp_k", "sensor_offset_k"]
+        frozen.append("ln_capacity_scale")
         if not cfg.voltage_corrects_rc:
             frozen += ["u_rc1_v", "u_rc2_v"]
         self._volt_frozen = np.array([name in frozen for name in lay.names])
+        self._volt_frozen_soc = self._volt_frozen.copy()
+        self._volt_frozen_soc[0] = True
         self._i_vb = lay.index("voltage_bias_v")
+        self._i_bb = lay.index("soc_bms_bias")
         self.x: NDArray[np.float64] = np.zeros(n)
         self.P: NDArray[np.float64] = np.eye(n)
         self.initialised = False
@@ -201,7 +207,7 @@ class Estimator:
             innov["temp_k"] = e[0]
             nis, dof = nis + e[1], dof + dof_k
         if cfg.use_soc_bms and bms == bms:
-            e, dof_k = self._update_linear(0, bms, cfg.soc_bms_noise**2)
+            e, dof_k = self._update_bms(bms)
             innov["soc"] = e[0]
             nis, dof = nis + e[1], dof + dof_k
         self._constrain()
@@ -265,6 +271,10 @@ class Estimator:
             q[self._i_off] = cfg.q_sensor_offset_k**2 * dt
         if self._i_vb is not None:
             q[self._i_vb] = cfg.q_voltage_bias_v**2 * dt
+        if self._i_bb is not None:  # Gauss-Markov: b <- phi b, variance kept at sigma^2
+            phi = math.exp(-dt / cfg.soc_bms_bias_tau_s)
+            sig[:, self._i_bb] *= phi
+            q[self._i_bb] = cfg.soc_bms_bias_sigma**2 * (1.0 - phi * phi)
         x_pred, p_pred = unscented_transform(sig, self._sp.wm, self._sp.wc, np.diag(q))
         self.x, self.P = x_pred, p_pred
         self._sig = sig
@@ -278,13 +288,28 @@ class Estimator:
         s = float(wc @ (dz * dz)) + self.config.voltage_noise_v**2
         pxz = cross_covariance(wc, self._sig - self.x, dz)
         nu = cell_v - v_mean
-        scalar_update(self.x, self.P, pxz, s, nu, self._volt_frozen)
+        cfg = self.config
+        bms_fresh = cfg.use_soc_bms and self.ages_s["soc_bms_pct"] <= cfg.bms_soc_fresh_s
+        scalar_update(
+            self.x, self.P, pxz, s, nu, self._volt_frozen_soc if bms_fresh else self._volt_frozen
+        )
         return (nu, nu * nu / s), 1
 
     def _update_linear(self, i: int, z: float, r: float):
         pxz = self.P[:, i].copy()
         s = pxz[i] + r
         nu = z - self.x[i]
+        scalar_update(self.x, self.P, pxz, s, nu)
+        return (nu, nu * nu / s), 1
+
+    def _update_bms(self, bms: float):
+        """BMS SOC = SOC + its slowly wandering bias (if modelled) + white noise."""
+        j = self._i_bb
+        if j is None:
+            return self._update_linear(0, bms, self.config.soc_bms_noise**2)
+        pxz = self.P[:, 0] + self.P[:, j]
+        s = pxz[0] + pxz[j] + self.config.soc_bms_noise**2
+        nu = bms - self.x[0] - self.x[j]
         scalar_update(self.x, self.P, pxz, s, nu)
         return (nu, nu * nu / s), 1
 
@@ -367,7 +392,8 @@ class Estimator:
         band_var = q * q / 12.0 + cfg.sensor_noise_k**2
         t_guess_k = amb_k if soaked else reading_k
         if cfg.init_soc_from_bms and bms == bms:
-            soc, soc_var = min(max(bms, 0.0), 1.0), cfg.soc_bms_noise**2
+            soc = min(max(bms, 0.0), 1.0)
+            soc_var = cfg.soc_bms_noise**2 + cfg.soc_bms_bias_sigma**2
         elif cell_v == cell_v and i_cell == i_cell:
             soc, sd = soc_from_ocv(
                 cell, cell_v, t_guess_k - KELVIN, i_cell, cfg.voltage_noise_v, cfg.soc_init_sigma
@@ -396,14 +422,16 @@ class Estimator:
             (self._i_c, cfg.cooling_scale_init_sigma, _MEDIAN),
             (self._i_q, cfg.capacity_scale_init_sigma, _HARMONIC),
         )
-        kept: tuple[tuple[int | None, float], ...] = ()
-        if self._i_off is not None:
-            kept += ((self._i_off, cfg.sensor_offset_sigma_k),)
-        if self._i_vb is not None:
-            kept += ((self._i_vb, cfg.voltage_bias_sigma_v),)
-        for i, sd in kept:
+        # (index, prior sigma, kept on a restart): a learned sensor offset is calibration and
+        # is kept; the voltage and BMS biases are restarted with the rest of the state
+        others = (
+            (self._i_off, cfg.sensor_offset_sigma_k, True),
+            (self._i_vb, cfg.voltage_bias_sigma_v, False),
+            (self._i_bb, cfg.soc_bms_bias_sigma, False),
+        )
+        for i, sd, kept in others:
             if i is not None:
-                x[i] = self.x[i] if keep else 0.0
+                x[i] = self.x[i] if keep and kept else 0.0
                 p[i, i] = sd * sd
         for i, sd, kind in factors:  # ln f ~ N(-kind sd^2/2, sd^2): that mean is 1, or kept
             if i is not None:

@@ -3,8 +3,8 @@
 Always the cell's [soc, u_rc1_v, u_rc2_v, temp_k]; then, as the configuration and the
 TECM ask, ln of the resistance factor, ln of the cooling factor (only where there is
 cooling to scale), ln of the capacity factor (a faded cell), the sensor's own temperature (a lagged sensor) and the sensor's offset
-(an unknown offset to learn) and a slow bias of the
-model's voltage (OCV error). The factors are held as logarithms so that a sigma point can
+(an unknown offset to learn) a slow bias of the
+model's voltage (OCV error) and the BMS SOC's own slowly wandering error. The factors are held as logarithms so that a sigma point can
 never make a resistance or an hA negative, and a random walk in ln is a relative one.
 """
 
@@ -36,6 +36,8 @@ class StateLayout:
             names.append("sensor_offset_k")
         if config.voltage_bias_sigma_v > 0:
             names.append("voltage_bias_v")
+        if config.use_soc_bms and config.soc_bms_bias_sigma > 0:
+            names.append("soc_bms_bias")
         return cls(tuple(names))
 
     @property

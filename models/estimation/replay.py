@@ -170,7 +170,13 @@ def _errors(err: NDArray[np.float64]) -> dict[str, float]:
 
 
 def time_to_within(time_s, err, limit) -> float:
-    """Seconds from the first sample after which |err| stays <= limit (NaN: never)."""
+    """Seconds from the first sample until |err| first comes within `limit` (NaN: never)."""
+    good = np.nonzero(np.abs(err) <= limit)[0]
+    return float(time_s[good[0]] - time_s[0]) if len(good) else math.nan
+
+
+def time_to_stay_within(time_s, err, limit) -> float:
+    """Seconds from the first sample after which |err| stays within `limit` (NaN: never)."""
     bad = np.nonzero(~(np.abs(err) <= limit))[0]
     if not len(bad):
         return 0.0
@@ -183,6 +189,7 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
     truth = out["temp_true_c"][sl]
     t = out["time_s"][sl]
     soc_err = out["soc_est_pct"][sl] - out["soc_true_pct"][sl]
+    bms_err = out["soc_bms_pct"][sl] - out["soc_true_pct"][sl]
     e = est.estimate
     cost_us = np.asarray(cost) * 1e6
     return {
@@ -196,11 +203,18 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "temp_rise_k": float(np.max(truth) - truth[0]),
         },
         "soc_pct": {
-            "bms": _errors(out["soc_bms_pct"][sl] - out["soc_true_pct"][sl]),
+            "bms": _errors(bms_err),
             "open_loop": _errors(out["soc_open_loop_pct"][sl] - out["soc_true_pct"][sl]),
             "estimate": _errors(soc_err),
             "final_error": float(soc_err[-1]),
             "time_to_1pct_s": time_to_within(t, soc_err, 1.0),
+            "time_to_stay_1pct_s": time_to_stay_within(t, soc_err, 1.0),
+            "max_error_after_60s": float(np.nanmax(np.abs(soc_err[t - t[0] >= 60.0])))
+            if t[-1] - t[0] >= 60.0
+            else math.nan,
+            "bms_max_error_after_60s": float(np.nanmax(np.abs(bms_err[t - t[0] >= 60.0])))
+            if t[-1] - t[0] >= 60.0
+            else math.nan,
         },
         "end": {
             "r_scale": e.r_scale,
