@@ -40,7 +40,7 @@ from packtherm.drivers.csv_log import read_drive_log
 from packtherm.models.cell_params import load_cell_parameters
 from packtherm.models.estimation import EstimatorConfig
 from packtherm.models.estimation.replay import BmsSpec, Perturbation, SensorSpec, replay_drive
-from packtherm.models.tecm import PackLayout, Tecm
+from packtherm.models.tecm import PackLayout, Tecm, TecmState
 
 ROOT = Path(__file__).resolve().parents[1]
 CELL = bundled("cells/lfp-20ah.yaml")
@@ -182,6 +182,42 @@ def tecm_step_cost_us(cell, repeats: int = 5) -> float:
     return statistics.median(per)
 
 
+def filterpy_loop_cost_us(cell, ticks: int = 400) -> float:
+    """The same process model under filterpy's own `UnscentedKalmanFilter`, which calls it once
+    per sigma point in a Python loop: the alternative the vectorised filter was chosen over.
+
+    State [SOC, U1, U2, T, ln r, ln c, ln Q], `Tecm.step` per sigma point, the voltage as its
+    one measurement; per-tick median of predict + update (a cost baseline, not a filter).
+    """
+    from filterpy.kalman import MerweScaledSigmaPoints, UnscentedKalmanFilter
+
+    model = Tecm(cell, PackLayout(160, 5), 1.0)
+    i_now = [0.0, 0.0]
+
+    def fx(x, dt):  # one plain Tecm.step per sigma point (the factors ride along, for cost)
+        r = model.step(TecmState(x[0], x[1], x[2], x[3], i_now[0]), i_now[1], dt, 298.15)
+        return np.array([r.soc, r.u_rc1_v, r.u_rc2_v, r.temp_k, x[4], x[5], x[6]])
+
+    def hx(x):
+        return np.array([cell.ocv_at(x[0], x[3] - 273.15) - i_now[1] * 0.002 - x[1] - x[2]])
+
+    ukf = UnscentedKalmanFilter(7, 1, 1.0, hx, fx, MerweScaledSigmaPoints(7, 1.0, 2.0, 0.0))
+    ukf.x = np.array([0.7, 0.0, 0.0, 298.15, 0.0, 0.0, 0.0])
+    ukf.P = np.diag([1e-4, 1e-8, 1e-8, 0.01, 0.09, 0.25, 0.0025])
+    ukf.Q = np.diag([1e-10, 1e-12, 1e-12, 1e-8, 4e-6, 4e-6, 1e-8])
+    ukf.R = np.array([[1.6e-5]])
+    rng = np.random.default_rng(0)
+    cur = np.clip(np.cumsum(rng.normal(0, 5, ticks)), -80, 80)
+    per = []
+    for k in range(1, ticks):
+        i_now[0], i_now[1] = cur[k - 1], cur[k]
+        t0 = time.perf_counter()
+        ukf.predict()
+        ukf.update(np.array([3.3]))
+        per.append((time.perf_counter() - t0) * 1e6)
+    return statistics.median(per)
+
+
 def check(results: dict[str, Any]) -> dict[str, Any]:
     """Which targets hold on which drive."""
     out: dict[str, Any] = {}
@@ -234,7 +270,8 @@ def print_tables(results: dict[str, Any], checks: dict[str, Any]) -> None:
     c = results["cost"]
     print(f"\ncost per tick (predict + update), median {c['estimator_median_us']:.1f} us, p90 "
           f"{c['estimator_p90_us']:.1f} us; one Tecm.step {c['tecm_step_us']:.2f} us "
-          f"(ratio {c['ratio_to_tecm_step']:.1f}); load average {c['load_average']}")  # fmt: skip
+          f"(ratio {c['ratio_to_tecm_step']:.1f}); filterpy's looped UKF on the same model "
+          f"{c['filterpy_ukf_loop_us']:.0f} us; load average {c['load_average']}")  # fmt: skip
 
 
 def main() -> int:
@@ -267,6 +304,7 @@ def main() -> int:
     costs = [r["nominal"]["cost_per_tick_us"] for r in results["drives"].values()]
     ticks = sum(c["ticks"] for c in costs)
     step_us = tecm_step_cost_us(cell)
+    loop_us = filterpy_loop_cost_us(cell)
     med = statistics.median([c["median"] for c in costs])
     results["cost"] = {
         "estimator_median_us": med,
@@ -274,6 +312,7 @@ def main() -> int:
         "ticks": ticks,
         "tecm_step_us": step_us,
         "ratio_to_tecm_step": med / step_us,
+        "filterpy_ukf_loop_us": loop_us,
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "note": "median over drives of each drive's median per-tick wall time, same run",
     }

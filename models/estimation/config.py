@@ -54,7 +54,7 @@ class EstimatorConfig:
     q_u_rc_v: float = 0.0  # V/sqrt(s), each RC branch (its variance is heat: E[U^2]/R)
     q_temp_k: float = 1e-4  # K/sqrt(s)
     q_temp_rel: float = 0.05  # of the tick's heating (heat model error)
-    q_ln_r_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(resistance factor)
+    q_ln_r_scale: float = 2e-4  # 1/sqrt(s), random walk of ln(resistance factor): ageing is slow
     q_ln_cooling_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(cooling factor)
     q_ln_capacity_scale: float = 1e-4  # 1/sqrt(s), random walk of ln(capacity factor)
     q_sensor_offset_k: float = 0.0  # K/sqrt(s), drift of a learned offset

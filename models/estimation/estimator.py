@@ -96,8 +96,10 @@ class Estimator:
         self._ln_r_band = (math.log(cfg.r_scale_min), math.log(cfg.r_scale_max))
         self._ln_c_band = (math.log(cfg.cooling_scale_min), math.log(cfg.cooling_scale_max))
         self._ln_q_band = (math.log(cfg.capacity_scale_min), math.log(cfg.capacity_scale_max))
-        floor = {"soc": 1e-12, "u_rc1_v": 1e-14, "u_rc2_v": 1e-14, "temp_k": 1e-10}
-        self._floor = np.array([floor.get(name, 1e-10) for name in lay.names])
+        # variance floors, only to catch a degenerate P: an RC branch whose R vanishes (R2 at
+        # some SOC levels) has a truly tiny variance, which is no reason for a repair
+        floor = {"soc": 1e-14, "u_rc1_v": 1e-20, "u_rc2_v": 1e-20, "temp_k": 1e-12}
+        self._floor = np.array([floor.get(name, 1e-14) for name in lay.names])
         self._q_diag = np.zeros(n)
         cell, pack = tecm.cell, tecm.pack
         i_max = cfg.max_current_c * cell.capacity_ah * pack.parallel
