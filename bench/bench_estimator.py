@@ -233,8 +233,8 @@ def check(results: dict[str, Any]) -> dict[str, Any]:
             "r_ratio_within_2pct": r["r_ratio_max_dev"] <= TARGETS["r_ratio_tolerance"],
             "real_beats_sensor": rn["estimate"]["rmse"] < rn["sensor"]["rmse"]
             and rm["estimate"]["rmse"] < rm["sensor"]["rmse"],
-            "real_beats_open_loop": rn["estimate"]["rmse"] < rn["open_loop"]["rmse"]
-            and rm["estimate"]["rmse"] < rm["open_loop"]["rmse"],
+            "real_misset_beats_open_loop": rm["estimate"]["rmse"] < rm["open_loop"]["rmse"],
+            "real_nominal_beats_open_loop": rn["estimate"]["rmse"] < rn["open_loop"]["rmse"],
             "soc_bms_1pct_in_60s": r["soc_bms"]["soc_pct"]["time_to_1pct_s"]
             <= TARGETS["soc_bms_1pct_s"],
         }
@@ -272,6 +272,63 @@ def print_tables(results: dict[str, Any], checks: dict[str, Any]) -> None:
           f"{c['estimator_p90_us']:.1f} us; one Tecm.step {c['tecm_step_us']:.2f} us "
           f"(ratio {c['ratio_to_tecm_step']:.1f}); filterpy's looped UKF on the same model "
           f"{c['filterpy_ukf_loop_us']:.0f} us; load average {c['load_average']}")  # fmt: skip
+
+
+def markdown(results: dict[str, Any]) -> str:
+    """The README's tables: temperature per drive and case, then SOC, then cost."""
+
+    def f(x, d=3):
+        return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
+
+    lines = [
+        "RMSE (max) in K; r ratio dev = max over t >= 10 min of |(r mis-set / r nominal) x 1.3"
+        " - 1|; start error = estimator's (and open loop's) start temperature - truth.",
+        "",
+        "| drive | pack, hA | nominal: sensor / open loop / estimate RMSE (max) [K] | "
+        "mis-set: open loop / estimate RMSE [K], r ratio dev | realistic sensor, nominal / "
+        "mis-set cell: sensor / open loop / estimate RMSE [K] | start error [K] |",
+        "|---|---|---|---|---|---|",
+    ]
+    for name, r in results["drives"].items():
+        n, m = r["nominal"]["temperature_k"], r["misset"]["temperature_k"]
+        rn, rm = r["real_nominal"]["temperature_k"], r["real_misset"]["temperature_k"]
+        lines.append(
+            f"| {name} | {r['pack']}, {r['cooling_w_per_k']:g} | {f(n['sensor']['rmse'])} / "
+            f"{f(n['open_loop']['rmse'])} / **{f(n['estimate']['rmse'])}** "
+            f"({f(n['estimate']['max'])}) | {f(m['open_loop']['rmse'])} / "
+            f"**{f(m['estimate']['rmse'])}**, {f(100 * r['r_ratio_max_dev'], 2)} % | "
+            f"{f(rn['sensor']['rmse'])} / {f(rn['open_loop']['rmse'])} / "
+            f"**{f(rn['estimate']['rmse'])}**; {f(rm['open_loop']['rmse'])} / "
+            f"**{f(rm['estimate']['rmse'])}** | "
+            f"{f(r['nominal']['start_temp_error_k'], 2)} |"
+        )
+    lines += [
+        "",
+        "| drive | BMS SOC: within 1 % after [s], max error after 60 s (BMS's own) [%] | "
+        "voltage only: within 1 % after [s], error at 10 min / end [%], true SOC range [%] |",
+        "|---|---|---|",
+    ]
+    for name, r in results["drives"].items():
+        b, v, path = r["soc_bms"]["soc_pct"], r["soc_voltage"]["soc_pct"], r["soc_voltage_path"]
+        lo, hi = path["soc_true_range_pct"]
+        lines.append(
+            f"| {name} | {f(b['time_to_1pct_s'], 0)}, {f(b['max_error_after_60s'], 2)} "
+            f"({f(b['bms_max_error_after_60s'], 2)}) | {f(v['time_to_1pct_s'], 0)}, "
+            f"{f(path.get('err_10min_pct'), 2)} / {f(path['err_end_pct'], 2)}, "
+            f"{lo:.0f}-{hi:.0f} |"
+        )
+    c = results["cost"]
+    lines += [
+        "",
+        "| cost per tick | median [us] |",
+        "|---|---|",
+        f"| estimator predict + update (all nominal ticks) | {c['estimator_median_us']:.0f} "
+        f"(p90 {c['estimator_p90_us']:.0f}) |",
+        f"| one `Tecm.step`, same run | {c['tecm_step_us']:.1f} |",
+        f"| filterpy's looped `UnscentedKalmanFilter`, same model | "
+        f"{c['filterpy_ukf_loop_us']:.0f} |",
+    ]
+    return "\n".join(lines)
 
 
 def main() -> int:
@@ -327,7 +384,9 @@ def main() -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1, default=float) + "\n")
     print_tables(results, checks)
-    print(f"wrote {args.out}")
+    md = args.out.with_suffix(".md")
+    md.write_text(markdown(results) + "\n")
+    print(f"wrote {args.out} and {md}")
     return 0
 
 

@@ -348,3 +348,16 @@ def test_fuzz_p_stays_spd_and_states_in_range(ticks, lag, cooling):
             i = est.layout.index("ln_r_scale")
             assert lo - 1e-12 <= est.x[i] <= hi + 1e-12
             assert math.isfinite(e.temp_c) and math.isfinite(e.soc) and e.temp_sigma_k > 0
+
+
+def test_repair_works_across_variances_of_very_different_size():
+    """Variances from 1e-20 (a vanishing RC branch) to 1 (a factor's logarithm): a nearly
+    singular correlation is repaired on the correlation matrix, and sigma points drawn."""
+    d = np.array([1e-10, 1e-5, 0.1, 1.0])
+    c = np.array([[1, 0.999999, 0, 0], [0.999999, 1, 0, 0], [0, 0, 1, -1.0], [0, 0, -1.0, 1]])
+    p = c * np.outer(d, d)
+    floor = np.full(4, 1e-24)
+    assert ensure_spd(p, floor)
+    assert np.allclose(np.sqrt(np.diagonal(p)), d, rtol=1e-6)
+    pts = SigmaPoints(4, 1.0, 2.0, 0.0).draw(np.zeros(4), p)
+    assert np.all(np.isfinite(pts))

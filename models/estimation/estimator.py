@@ -45,7 +45,7 @@ SCHEMA = "packtherm.estimator-state/1"
 INPUTS = ("current_a", "voltage_v", "temp_sensor_c", "soc_bms_pct", "ambient_c")
 COUNTERS = (
     "ticks", "predicted", "skipped_ticks", "resets", "spd_repairs", "edge_updates",
-    "band_updates", "implausible", *(f"{k}_missing" for k in INPUTS),
+    "band_updates", "implausible", "numeric_restarts", *(f"{k}_missing" for k in INPUTS),
 )  # fmt: skip
 _NAN = math.nan
 
@@ -197,6 +197,28 @@ class Estimator:
             self._last = self._estimate({}, 0.0)
             return self._last
 
+        try:
+            return self._filter_tick(dt, i1, rms, current_ok, cell_v, reading, bms)
+        except (np.linalg.LinAlgError, FloatingPointError, ValueError, ZeroDivisionError):
+            # numerics that should not happen (a P beyond repair, a NaN from a corrupt
+            # state): restart from this tick's measurements rather than raise into the loop
+            self.counters["numeric_restarts"] += 1
+            self.counters["resets"] += 1
+            self._guard.clear()
+            keep = bool(np.all(np.isfinite(self.x)) and np.all(np.isfinite(self.P)))
+            i_cell = i1 if current_ok else _NAN
+            if not self._try_initialise(i_cell, cell_v, reading, bms, keep=keep):
+                self.initialised = False
+            self._i_end, self._prev_reading = i1, reading
+            self._last = self._estimate({}, 0.0)
+            return self._last
+
+    def _filter_tick(
+        self, dt: float, i1: float, rms: float | None, current_ok: bool, cell_v: float,
+        reading: float, bms: float,
+    ) -> Estimate:  # fmt: skip
+        """Predict, the updates this tick's measurements allow, guards; the estimate."""
+        cfg = self.config
         innov: dict[str, float] = {}
         volt_pred = self._predict(dt, i1, rms, not current_ok)
         nis, dof = 0.0, 0
@@ -219,6 +241,8 @@ class Estimator:
             self.counters["resets"] += 1
             self._guard.clear()
             self._try_initialise(i1 if current_ok else _NAN, cell_v, reading, bms, keep=True)
+        if not math.isfinite(float(self.x.sum()) + float(self.P.sum())):
+            raise FloatingPointError("non-finite state")
         self._last = self._estimate(innov, nis)
         return self._last
 
@@ -230,7 +254,7 @@ class Estimator:
         except np.linalg.LinAlgError:
             self.counters["spd_repairs"] += 1
             ensure_spd(self.P, self._floor)
-            return self._sp.draw(self.x, self.P)
+            return self._sp.draw(self.x, self.P)  # a second failure: step() restarts
 
     def _predict(self, dt: float, i1: float, rms: float | None, current_unknown: bool):
         """Unscented predict through one TECM step; returns the sigma points' voltages."""

@@ -84,26 +84,30 @@ def scalar_update(
 def ensure_spd(p: NDArray[np.float64], floor: NDArray[np.float64]) -> bool:
     """Make P symmetric and positive definite in place; True if it needed more than that.
 
-    Symmetrised always. If a Cholesky factorisation fails or a variance falls below its
-    floor, the eigenvalues are lifted to at least the smallest floor and the diagonal to
-    its floor: a repair (counted by the caller), not the normal path.
+    Symmetrised always. If a variance is below its floor or the correlation matrix is not
+    positive definite, the variances are lifted to their floors and the correlation
+    matrix's eigenvalues to 1e-9: a repair (counted by the caller), not the normal path.
+    The repair works on the correlation matrix because the variances span 1e-20 (a
+    vanishing RC branch) to 1 (a factor's logarithm): lifting P's own eigenvalues to a
+    floor that small leaves it as unfactorable as before.
     """
     p += p.T
     p *= 0.5
     diag = np.diagonal(p)
+    if not np.all(np.isfinite(p)):
+        return True  # the caller re-initialises; nothing to repair
     if np.all(diag >= floor):
+        d = np.sqrt(diag)
         try:
-            np.linalg.cholesky(p)
+            np.linalg.cholesky(p / np.outer(d, d))
             return False
         except np.linalg.LinAlgError:
             pass
-    if not np.all(np.isfinite(p)):
-        return True  # the caller re-initialises; nothing to repair
-    w, v = np.linalg.eigh(p)
-    w = np.maximum(w, float(np.min(floor)))
-    p[:] = (v * w) @ v.T
-    idx = np.diag_indices_from(p)
-    p[idx] = np.maximum(p[idx], floor)
+    d = np.sqrt(np.maximum(diag, floor))
+    c = p / np.outer(d, d)
+    w, v = np.linalg.eigh(0.5 * (c + c.T))
+    c = (v * np.maximum(w, 1e-9)) @ v.T
+    p[:] = c * np.outer(d, d)
     p += p.T
     p *= 0.5
     return True
