@@ -210,7 +210,9 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
     horizon = int(fc.number("horizon_s", 120, integer=True, ge=10, le=600))
     advice = fc.raw("advice_scenario", "") or scenarios[0]
     if advice not in scenarios:
-        raise fc.fail("advice_scenario", f"must be one of the scenarios {scenarios}, got {advice!r}")
+        raise fc.fail(
+            "advice_scenario", f"must be one of the scenarios {scenarios}, got {advice!r}"
+        )
     pc = sections["precool"]
     precool = PrecoolSettings(
         limit_c=pc.number("limit_c", 35.0, ge=-40, le=100),

@@ -100,5 +100,7 @@ def precool_payload(
     }
 
 
-def health_payload(vehicle_id: str, now_unix_s: float, tick: int, body: dict[str, Any]) -> dict[str, Any]:
+def health_payload(
+    vehicle_id: str, now_unix_s: float, tick: int, body: dict[str, Any]
+) -> dict[str, Any]:
     return {**_head("health", vehicle_id, now_unix_s, tick), **body}

@@ -130,7 +130,9 @@ class Runner:
 
     def resume(self) -> str:
         """Resume a fresh saved state if there is one; the reason either way."""
-        loaded = state_store.load(self.state_path, self.config.vehicle_id, self.config.state_max_age_s)
+        loaded = state_store.load(
+            self.state_path, self.config.vehicle_id, self.config.state_max_age_s
+        )
         reason = loaded.reason
         if loaded.state is not None:
             if (
@@ -180,7 +182,9 @@ class Runner:
         kwargs: dict[str, Any] = dict(can.bus_options)
         if self.bus_factory is not None:
             kwargs["bus_factory"] = self.bus_factory
-        self._source = BusSource(can.interface, can.channel, can_filters=self.decoder.can_filters(), **kwargs)
+        self._source = BusSource(
+            can.interface, can.channel, can_filters=self.decoder.can_filters(), **kwargs
+        )
         reader = threading.Thread(target=self._read_bus, name="can-reader", daemon=True)
         with self._source:
             reader.start()
@@ -216,7 +220,9 @@ class Runner:
         """A tick with no valid input (nothing came from the bus this second)."""
         n = len(INPUTS)
         k = (self._last_k or 0) + 1
-        return Sample(math.nan, k, np.full(n, math.nan), np.full(n, math.inf), np.zeros(n, bool), math.nan)
+        return Sample(
+            math.nan, k, np.full(n, math.nan), np.full(n, math.inf), np.zeros(n, bool), math.nan
+        )
 
     def _drain(self) -> list[Sample]:
         out = list(self._samples)
@@ -253,18 +259,28 @@ class Runner:
 
     def _stale_at(self, k: int) -> Sample:
         n = len(INPUTS)
-        return Sample(math.nan, k, np.full(n, math.nan), np.full(n, math.inf), np.zeros(n, bool), math.nan)
+        return Sample(
+            math.nan, k, np.full(n, math.nan), np.full(n, math.inf), np.zeros(n, bool), math.nan
+        )
 
     def _publish(self, r: TickResult, now: float) -> None:
         vid, tick = self.config.vehicle_id, r.tick
         self._put("estimate", payloads.estimate_payload(vid, now, tick, r.estimate, r.inputs))
         if r.forecasts:
-            self._put("forecast", payloads.forecast_payload(vid, now, tick, r.estimate.temp_c, r.forecasts))
+            self._put(
+                "forecast",
+                payloads.forecast_payload(vid, now, tick, r.estimate.temp_c, r.forecasts),
+            )
         if r.advice is not None:
             self._put(
                 "precool",
                 payloads.precool_payload(
-                    vid, now, tick, r.advice, self.config.advice_scenario, self.pipeline.advisor.switches
+                    vid,
+                    now,
+                    tick,
+                    r.advice,
+                    self.config.advice_scenario,
+                    self.pipeline.advisor.switches,
                 ),
             )
         if tick == 1 or tick % int(self.config.health_every_s) == 0:
@@ -332,8 +348,11 @@ class Runner:
             "forecast_errors": p.counters.forecast_errors,
             "precool_switches": p.advisor.switches,
             "published": dict(self.stats.published),
-            "state": {"resumed": self.stats.resumed, "saves": self.stats.saves,
-                      "save_failures": self.stats.save_failures},  # fmt: skip
+            "state": {
+                "resumed": self.stats.resumed,
+                "saves": self.stats.saves,
+                "save_failures": self.stats.save_failures,
+            },
             "files": {
                 "cell": {"path": str(self.config.cell_path), "sha256": self.cell_sha256},
                 "model": {"path": str(self.config.model_path), "sha256": self.model_sha256},

@@ -20,21 +20,23 @@ from numpy.typing import NDArray
 SMALL_COOLING_X = 1e-8  # below this hA dt / (m c), the series form of the thermal factors
 
 
-def rc_step(u0: float, i0: float, i1: float, r: float, c: float, dt: float) -> tuple[float, float]:
-    """One RC branch over dt for a current linear from i0 to i1 (scalar, the 1 Hz loop).
+def rc_step(u0, i0, i1, r, c, dt, exp=math.exp, expm1=math.expm1):
+    """One RC branch over dt for a current linear from i0 to i1.
 
-    Returns (U at the end, integral of U^2 over the step).
+    Returns (U at the end, integral of U^2 over the step). Python floats by default (the
+    1 Hz loop); `Tecm.step_many` passes numpy's exp/expm1 so arrays (e.g. an unscented
+    filter's sigma points) go through the same formulas, element by element.
     """
     tau = r * c
     a = dt / tau
-    e = math.exp(-a)
-    e1 = -math.expm1(-a)  # 1 - e^{-a}
+    e = exp(-a)
+    e1 = -expm1(-a)  # 1 - e^{-a}
     k = r * (i1 - i0) / dt
     b = r * i0 - k * tau
     aa = u0 - b
     u1 = u0 * e + r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
     # integral over [0, dt] of (A e^{-t/tau} + B + K t)^2
-    int_e2 = -0.5 * tau * math.expm1(-2.0 * a)
+    int_e2 = -0.5 * tau * expm1(-2.0 * a)
     int_e = tau * e1
     int_te = tau * tau * (e1 - a * e)
     sq = (
@@ -46,6 +48,24 @@ def rc_step(u0: float, i0: float, i1: float, r: float, c: float, dt: float) -> t
         + k * k * dt * dt * dt / 3.0
     )
     return u1, sq
+
+
+def rc_step_scaled(u0, i0, i1, r, c, dt, scale):
+    """`rc_step` for a branch of resistance scale*r and capacitance c/scale (time constant
+    r c whatever the scale), for arrays of start voltages and scales.
+
+    U(t) = u0 phi(t) + scale psi(t), phi the free decay of 1 V and psi the forced response
+    of (r, c), so U at the end is linear and the integral of U^2 quadratic in (u0, scale):
+    three scalar `rc_step`s give their coefficients for all elements at once.
+    """
+    u_forced, sq_forced = rc_step(0.0, i0, i1, r, c, dt)
+    decay, sq_free = rc_step(1.0, 0.0, 0.0, r, c, dt)
+    _, sq_both = rc_step(1.0, i0, i1, r, c, dt)
+    cross = sq_both - sq_forced - sq_free  # 2 * integral of phi psi
+    return (
+        u0 * decay + scale * u_forced,
+        u0 * (u0 * sq_free + scale * cross) + scale * scale * sq_forced,
+    )
 
 
 def rc_heat_many(u0, i0, i1, r, c, dt):
@@ -90,8 +110,10 @@ def thermal_step_factors(x: float) -> tuple[float, float]:
 
 
 def thermal_step_factors_many(x: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
-    """Vectorised `thermal_step_factors`."""
+    """Vectorised `thermal_step_factors` (the same branches, element by element)."""
     small = x < SMALL_COOLING_X
+    if not small.any():  # the usual case; np.where costs as much as the formulas
+        return np.exp(-x), -np.expm1(-x) / x
     decay = np.where(small, 1.0 - x, np.exp(-x))
     gain = np.where(small, 1.0 - 0.5 * x, -np.expm1(-x) / np.where(small, 1.0, x))
     return decay, gain

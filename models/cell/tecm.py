@@ -37,6 +37,7 @@ from .exact_steps import (
     rc_heat_many,
     rc_scan,
     rc_step,
+    rc_step_scaled,
     thermal_step_factors,
     thermal_step_factors_many,
 )
@@ -133,6 +134,20 @@ class Trajectory(NamedTuple):
     flags: NDArray[np.int64]
 
 
+class TecmSteps(NamedTuple):
+    """Result of `Tecm.step_many`: N states advanced over the same step, one array each."""
+
+    soc: NDArray[np.float64]
+    u_rc1_v: NDArray[np.float64]
+    u_rc2_v: NDArray[np.float64]
+    temp_k: NDArray[np.float64]
+    voltage_v: NDArray[np.float64]
+    heat_w: NDArray[np.float64]
+    heat_irrev_w: NDArray[np.float64]
+    heat_rev_w: NDArray[np.float64]
+    flags: NDArray[np.int64]
+
+
 class Tecm:
     """The TECM for one cell type in a pack layout, with optional convective cooling.
 
@@ -218,6 +233,89 @@ class Tecm:
         if soc < 0.0 or soc > 1.0:
             flags |= fl.SOC_RANGE
         return TecmStep(soc, u1, u2, temp, i1, v, q, q_irr, q_rev, flags)
+
+    def step_many(
+        self,
+        soc: NDArray[np.float64],
+        u_rc1_v: NDArray[np.float64],
+        u_rc2_v: NDArray[np.float64],
+        temp_k: NDArray[np.float64],
+        current0_a: float,
+        current_a: float,
+        dt_s: float,
+        ambient_k: float,
+        current_rms_a: float | None = None,
+        r_scale: float | NDArray[np.float64] = 1.0,
+        cooling_scale: float | NDArray[np.float64] = 1.0,
+        params_at: tuple[float, float] | None = None,
+        ocv_temp_k: float | None = None,
+        capacity_scale: float | NDArray[np.float64] = 1.0,
+    ) -> TecmSteps:
+        """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
+
+        Each state starts at (soc, u_rc1_v, u_rc2_v, temp_k), arrays of N, with cell current `current0_a`
+        and goes linearly to `current_a` over `dt_s` (zero-order hold: pass the same value
+        twice). The formulas are `step`'s own (`rc_step`), so with the defaults each
+        element equals `step` from that state to rounding (tested). What an estimator adds,
+        per state or shared:
+
+        - `r_scale` multiplies R0, R1 and R2 and divides C1 and C2 after the lookup: an aged
+          or mis-identified cell's resistance, with its time constants kept; the heat
+          follows;
+        - `cooling_scale` multiplies hA, `capacity_scale` the capacity (a faded cell);
+        - `params_at=(soc, temp_k)` looks R, C, R0 at the end current and dOCV/dT up once
+          at that point for all states instead of at each state's own: one lookup, and a
+          state's temperature cannot change its resistance. With one time constant per
+          branch, each branch's voltage and dissipation are linear and quadratic in (U0,
+          r_scale), so three scalar `rc_step`s serve all N states (`rc_step_scaled`);
+        - `ocv_temp_k` reads the terminal voltage's OCV at that temperature (at each
+          state's own end SOC) instead of at each state's end temperature, so a voltage
+          error is not read as a temperature error.
+        """
+        soc = np.asarray(soc, dtype=float)
+        n = soc.shape[0]
+        temp0 = np.asarray(temp_k, dtype=float)
+        i0, i1 = float(current0_a), float(current_a)
+        ms = (i0 * i0 + i0 * i1 + i1 * i1) / 3.0 if current_rms_a is None else current_rms_a**2
+        i_mean = 0.5 * (i0 + i1)
+        cell = self.cell
+        scale = np.asarray(r_scale, dtype=float)
+        ua, ub = np.asarray(u_rc1_v, dtype=float), np.asarray(u_rc2_v, dtype=float)
+        if params_at is None:
+            params, r0_end, flags = cell.rc_step_at_many(
+                soc, temp0 - KELVIN, np.full(n, math.sqrt(ms)), np.full(n, abs(i1))
+            )
+            r0, r1, r2, c1, c2 = params.T
+            docv = cell.docv_dt_at_many(soc)
+            ex, em = np.exp, np.expm1
+            u1, sq1 = rc_step(ua, i0, i1, r1 * scale, c1 / scale, dt_s, ex, em)
+            u2, sq2 = rc_step(ub, i0, i1, r2 * scale, c2 / scale, dt_s, ex, em)
+        else:
+            (r0, r1, r2, c1, c2), r0_end, flag = cell.rc_step_at(
+                params_at[0], params_at[1] - KELVIN, math.sqrt(ms), abs(i1)
+            )
+            docv = cell.docv_dt_at(params_at[0])
+            flags = np.full(n, flag, dtype=np.int64)
+            u1, sq1 = rc_step_scaled(ua, i0, i1, r1, c1, dt_s, scale)
+            u2, sq2 = rc_step_scaled(ub, i0, i1, r2, c2, dt_s, scale)
+        q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
+        q_rev = -i_mean * temp0 * docv
+        q = q_irr + q_rev
+        soc1 = soc - i_mean * dt_s / (self._q_as * np.asarray(capacity_scale, dtype=float))
+        if self.cooling_w_per_k > 0.0:
+            x = self.cooling_w_per_k * np.asarray(cooling_scale, dtype=float) * dt_s / self._mc
+            decay, gain = thermal_step_factors_many(x)
+            temp1 = ambient_k + (temp0 - ambient_k) * decay + q * dt_s / self._mc * gain
+        else:  # insulated: thermal_step_factors(0) = (1, 1)
+            temp1 = temp0 + q * dt_s / self._mc
+        if ocv_temp_k is None:
+            ocv = cell.ocv_at_many(soc1, temp1 - KELVIN)
+        else:
+            ocv = cell.ocv_at_one_temp(soc1, ocv_temp_k - KELVIN)
+        v = ocv - i1 * (r0_end * scale) - u1 - u2
+        flags = flags | (v < cell.voltage_min_v) * fl.V_LOW | (v > cell.voltage_max_v) * fl.V_HIGH
+        flags |= ((soc1 < 0.0) | (soc1 > 1.0)) * fl.SOC_RANGE
+        return TecmSteps(soc1, u1, u2, temp1, v, q, q_irr, q_rev, flags)
 
     def step_pack(
         self,
