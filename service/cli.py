@@ -10,7 +10,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 from packtherm.models.cell.params import CellParameterError
 
-from .errors import UserError
+from .errors import EX_CONFIG, EX_USAGE_ERROR, ConfigExit, UserError
 
 # Subcommand modules under packtherm.service.commands, each with register(subparsers).
 COMMANDS = (
@@ -48,9 +48,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return int(args.func(args) or 0)
+    except ConfigExit as exc:
+        print(f"packtherm {args.command}: config error: {exc}", file=sys.stderr)
+        return EX_CONFIG
     except (UserError, CellParameterError) as exc:
         print(f"packtherm {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return EX_USAGE_ERROR
     except KeyboardInterrupt:
         return 130
 

@@ -1,7 +1,19 @@
-"""User-facing errors: one line on stderr, exit code 2, never a traceback."""
+"""User-facing errors: one line on stderr, never a traceback.
+
+`UserError` (exit 2) is a mistake in an argument or an input file; `ConfigExit` (exit 78,
+EX_CONFIG from sysexits.h) is a service configuration the service cannot start with, so
+a supervisor (systemd) can tell a broken configuration from a crash.
+"""
 
 from __future__ import annotations
+
+EX_USAGE_ERROR = 2
+EX_CONFIG = 78
 
 
 class UserError(Exception):
     """A mistake in the user's input (argument, file, configuration); the message says which."""
+
+
+class ConfigExit(UserError):
+    """The service's configuration (or a file it names) is unusable; exit status 78."""

@@ -1,0 +1,124 @@
+"""`packtherm run --config CONFIG [--log FILE [--speed X]] [--vehicle-id ID] [zenoh flags]`:
+the onboard service.
+
+Every second: the 1 Hz sample from the CAN bus, the Kalman-corrected TECM estimate, one
+closed-loop forecast per configured scenario, the pre-cooling advice, all published over
+Zenoh on `vehicle/{id}/bms/thermal/{estimate|forecast|precool|health}`. With `--log` it
+replays a CAN log in log time instead of reading the bus (X times real time; 0 as fast as
+possible) and stops at its end. Under systemd it sends READY=1 after the first tick and
+WATCHDOG=1 every healthy tick. SIGTERM/SIGINT finish the tick, save the state and exit 0.
+A configuration error is one line and exit status 78 (EX_CONFIG).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import math
+import signal
+import sys
+from typing import Any
+
+from packtherm.drivers.can_source import SourceError
+from packtherm.drivers.signal_map import SignalMapError
+from packtherm.drivers.zenoh_publisher import ZenohPublisher, key_of
+from packtherm.drivers.zenoh_session import ZenohConfigError, add_zenoh_arguments, settings_from_args
+from packtherm.models.cell.params import CellParameterError
+from packtherm.models.forecast import ModelFileError
+from packtherm.service.config import ConfigError, ServiceConfig, load_config
+from packtherm.service.errors import ConfigExit, UserError
+from packtherm.service.runner import Runner
+
+log = logging.getLogger("packtherm.service")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser(
+        "run",
+        help="the onboard service: CAN -> estimate -> forecast -> pre-cooling advice over Zenoh",
+        description=__doc__.split("\n\n")[1],
+    )
+    p.add_argument("--config", help="service config YAML (default: the bundled example)")
+    p.add_argument("--log", metavar="FILE", help="replay this CAN log instead of reading the bus")
+    p.add_argument("--speed", type=float, default=1.0,
+                   help="with --log: times real time (default 1; 0 = as fast as possible)")  # fmt: skip
+    p.add_argument("--vehicle-id", help="override the config's vehicle_id")
+    p.add_argument("--state-dir", help="override the config's state directory")
+    p.add_argument("--no-state", action="store_true", help="neither resume nor save the state")
+    add_zenoh_arguments(p)
+    p.set_defaults(func=run)
+
+
+def config_from_args(args: argparse.Namespace) -> ServiceConfig:
+    """The config with the command's flags over the environment over the file."""
+    overrides: dict[str, Any] = {}
+    if args.vehicle_id:
+        overrides["vehicle_id"] = args.vehicle_id
+    if getattr(args, "state_dir", None):
+        overrides["state.dir"] = args.state_dir
+    try:
+        config = load_config(args.config, overrides=overrides)
+        zenoh = settings_from_args(args, config.zenoh)
+    except (ConfigError, ZenohConfigError, ValueError) as exc:
+        raise ConfigExit(str(exc)) from None
+    return _replace_zenoh(config, zenoh)
+
+
+def _replace_zenoh(config: ServiceConfig, zenoh) -> ServiceConfig:
+    from dataclasses import replace
+
+    return replace(config, zenoh=zenoh)
+
+
+def run(args: argparse.Namespace) -> int:
+    if args.speed is None or not math.isfinite(args.speed) or args.speed < 0:
+        raise UserError(f"--speed must be >= 0, got {args.speed!r}")
+    if args.speed != 1.0 and not args.log:
+        raise UserError("--speed goes with --log (a live bus runs in real time)")
+    config = config_from_args(args)
+    publisher = ZenohPublisher(config.zenoh, config.vehicle_id)
+    try:
+        runner = Runner(config, publisher, log_path=args.log, speed=args.speed,
+                        save_state=not args.no_state)  # fmt: skip
+    except (CellParameterError, ModelFileError, SignalMapError, SourceError) as exc:
+        raise ConfigExit(str(exc)) from None
+    announce(config, runner, args)
+    previous = {s: signal.signal(s, lambda *_: runner.stop()) for s in (signal.SIGTERM, signal.SIGINT)}
+    try:
+        try:
+            publisher.open()
+        except ZenohConfigError as exc:
+            raise ConfigExit(str(exc)) from None
+        try:
+            runner.run()
+        except SourceError as exc:
+            raise UserError(str(exc)) from None
+    finally:
+        publisher.close()
+        for s, h in previous.items():
+            signal.signal(s, h)
+    st = runner.stats
+    print(
+        f"packtherm run: {st.ticks} ticks, {st.published.get('forecast', 0)} forecasts published, "
+        f"{runner.pipeline.advisor.switches} pre-cool switches, {st.overruns} overruns; "
+        f"state {'saved' if st.saves else 'not saved'}",
+        file=sys.stderr,
+    )
+    return 0
+
+
+def announce(config: ServiceConfig, runner: Runner, args: argparse.Namespace) -> None:
+    """What the service starts with: where it publishes, what is missing, what was resumed."""
+    say = lambda msg: print(f"packtherm run: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    source = f"log {args.log} at {args.speed:g}x" if args.log else (
+        f"{config.can.interface} {config.can.channel}"
+    )
+    say(f"vehicle {config.vehicle_id}, {config.pack} pack, hA {config.cooling_w_per_k:g} W/K per cell, "
+        f"reading {source}")  # fmt: skip
+    say(f"publishing on {key_of(config.vehicle_id, '{estimate,forecast,precool,health}')}")
+    for name, what in config.missing_inputs().items():
+        say(f"input {name} not on the bus: {what}")
+    if args.no_state:
+        say("state: not resumed, not saved (--no-state)")
+    else:
+        say(f"state {runner.state_path}: {runner.resume()}")
