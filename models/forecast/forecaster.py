@@ -1,0 +1,254 @@
+"""`Forecaster`: one forecaster (a NARX model or a baseline) on the live input history.
+
+    fc = Forecaster(load_model(path), cell, PackLayout(160, 5), cooling_w_per_k=1.0,
+                    state_provider=estimator.tecm_state)
+    f = fc.forecast(history, temp_now_c=estimate.temp_c, scenario="heat-average")
+    f.temps_c, f.peak_c, f.peak_in_s, f.model, f.scenario
+
+`model` is a `NarxModel` (reported as narx-temperature or narx-heat) or one of
+`BASELINES`: `tecm-forward`, `persistence`, `trend`. Every forecast starts from the
+temperature it is given (the estimator's estimate); TECM-forward also needs the TECM's
+electrical state (SOC, U_RC1, U_RC2), which it asks from `state_provider` (a callable,
+e.g. the estimator's) unless one is passed to `forecast`; without either it assumes a
+rested cell at the history's SOC.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from packtherm.models.cell_params import CellParameters
+from packtherm.models.style_tracker import StyleState
+from packtherm.models.tecm import KELVIN, PackLayout, TecmState
+
+from . import baselines
+from .channels import CHANNELS, I_AMBIENT, I_CURRENT, I_SOC, FeatureContext, feature_matrix
+from .closed_loop import run_one
+from .history import I_TEMP, InputHistory
+from .network import NarxModel, regressors
+from .scenarios import ScenarioError, ScenarioInputs, ScenarioSettings, build_scenario
+from .thermal import integrate_heat
+
+BASELINES = ("tecm-forward", "persistence", "trend")
+
+
+class ForecastError(ValueError):
+    """A forecast cannot be made (no history yet, unknown scenario or model)."""
+
+
+@dataclass(frozen=True)
+class Forecast:
+    """One forecast: H one-second temperatures after now, and what made them."""
+
+    scenario: str
+    model: str
+    temps_c: NDArray[np.float64]
+    peak_c: float
+    peak_in_s: int  # seconds from now to the peak (1..H)
+    compute_s: float
+    start_temp_c: float
+    members: int = 1
+    aggressive_factor: float | None = None
+
+    @property
+    def horizon_s(self) -> int:
+        return len(self.temps_c)
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-safe form (the forecast payload's body)."""
+        return {
+            "model": self.model,
+            "scenario": self.scenario,
+            "horizon_s": self.horizon_s,
+            "start_temp_c": self.start_temp_c,
+            "temps_c": [round(float(t), 4) for t in self.temps_c],
+            "peak_c": self.peak_c,
+            "peak_in_s": self.peak_in_s,
+            "compute_s": self.compute_s,
+        }
+
+
+class Forecaster:
+    """Forecasts with one model for one vehicle (cell, pack layout, cooling hA per cell)."""
+
+    def __init__(
+        self,
+        model: NarxModel | str,
+        cell: CellParameters,
+        pack: PackLayout,
+        cooling_w_per_k: float = 0.0,
+        *,
+        settings: ScenarioSettings | None = None,
+        state_provider: Callable[[], TecmState | None] | None = None,
+        trend_window_s: int = 60,
+    ) -> None:
+        if isinstance(model, str) and model not in BASELINES:
+            raise ForecastError(f"unknown forecaster {model!r} (a NARX model or {BASELINES})")
+        self.model = model
+        self.cell = cell
+        self.pack = pack
+        self.cooling_w_per_k = float(cooling_w_per_k)
+        self.settings = settings or ScenarioSettings()
+        self.state_provider = state_provider
+        self.trend_window_s = trend_window_s
+        self.ctx = FeatureContext(pack, self.cooling_w_per_k)
+        self._tecm = (
+            baselines.TecmForward(cell, pack, cooling_w_per_k) if model == "tecm-forward" else None
+        )
+
+    @property
+    def name(self) -> str:
+        return self.model.name if isinstance(self.model, NarxModel) else self.model
+
+    def history_needed(self, horizon_s: int = 120) -> int:
+        """Ticks of history a forecast reads (an `InputHistory` should hold at least this)."""
+        lag = 0
+        if isinstance(self.model, NarxModel):
+            lag = max(self.model.spec.max_input_delay, self.model.spec.max_feedback_delay)
+        return max(self.settings.history_needed(horizon_s), self.trend_window_s + 1) + lag + 1
+
+    def forecast(
+        self,
+        history: InputHistory,
+        temp_now_c: float,
+        scenario: str = "heat-average",
+        horizon_s: int = 120,
+        *,
+        style: StyleState | None = None,
+        oracle: NDArray[np.float64] | None = None,
+        tecm_state: TecmState | None = None,
+    ) -> Forecast:
+        """Forecast the next `horizon_s` seconds from `temp_now_c` (degC) under `scenario`.
+
+        `style` is the live style tracker's snapshot (aggressive scenario), `oracle` the
+        true future raw block (H, len(CHANNELS)) for evaluation, `tecm_state` the TECM
+        state now (TECM-forward; else `state_provider` is asked).
+        """
+        t0 = time.perf_counter()
+        if len(history) == 0:
+            raise ForecastError("no input history yet")
+        temp_now_c = float(temp_now_c)
+        block = history.window(self.history_needed(horizon_s), fill=self._defaults(temp_now_c))
+        block[-1, I_TEMP] = temp_now_c
+        raw, temps = block[:, : len(CHANNELS)], block[:, I_TEMP]
+        sc: ScenarioInputs | None = None
+        if self.model == "persistence":
+            out = baselines.persistence(temp_now_c, horizon_s)
+        elif self.model == "trend":
+            out = baselines.trend(temps, temp_now_c, horizon_s, self.trend_window_s)
+        else:
+            try:
+                sc = build_scenario(scenario, raw, horizon_s, self.settings, style, oracle)
+            except ScenarioError as exc:
+                raise ForecastError(str(exc)) from None
+            if isinstance(self.model, NarxModel):
+                out = self._narx(self.model, sc, raw, temps, temp_now_c)
+            else:
+                out = self._tecm_forward(sc, raw, temps, temp_now_c, tecm_state)
+        k = int(np.argmax(out))
+        return Forecast(
+            scenario=scenario if sc is not None else "-",
+            model=self.name,
+            temps_c=out,
+            peak_c=float(out[k]),
+            peak_in_s=k + 1,
+            compute_s=time.perf_counter() - t0,
+            start_temp_c=temp_now_c,
+            members=len(sc.members) if sc is not None else 1,
+            aggressive_factor=sc.aggressive_factor if sc is not None else None,
+        )
+
+    # ------------------------------------------------------------------ models
+
+    def _defaults(self, temp_now_c: float) -> dict[str, float]:
+        """Values for channels that had no valid sample yet."""
+        return {
+            "voltage_v": self.pack.series * self.cell.nominal_voltage_v,
+            "soc": 0.5,
+            "ambient_c": temp_now_c,
+            "temp_c": temp_now_c,
+        }
+
+    def _narx(
+        self,
+        model: NarxModel,
+        sc: ScenarioInputs,
+        raw: NDArray[np.float64],
+        temps: NDArray[np.float64],
+        temp_now_c: float,
+    ) -> NDArray[np.float64]:
+        spec = model.spec
+        h = sc.members.shape[1]
+        lag = max(spec.max_input_delay, spec.max_feedback_delay)
+        if len(raw) < lag + 1:  # too little history: repeat the oldest tick
+            pad = lag + 1 - len(raw)
+            raw = np.concatenate([np.repeat(raw[:1], pad, axis=0), raw])
+            temps = np.concatenate([np.repeat(temps[:1], pad), temps])
+        amb_now = raw[-1, I_AMBIENT]
+        if spec.form == "heat" and sc.mean_heat_window_s:
+            heat = self.narx_window_heat_w(model, raw, temps, sc.mean_heat_window_s)
+            return integrate_heat(
+                temp_now_c,
+                np.full(h, heat),
+                np.full(h, amb_now),
+                self.cooling_w_per_k,
+                spec.thermal_mass_j_per_k,  # type: ignore[arg-type]
+            )
+        dmax, p = spec.max_input_delay, spec.max_feedback_delay
+        past = raw[len(raw) - dmax :]
+        t_past, a_past = temps[-p:], raw[-p:, I_AMBIENT]
+        runs = []
+        for member in sc.members:
+            x_ext = feature_matrix(spec.inputs, np.concatenate([past, member]), self.ctx)
+            runs.append(
+                run_one(model, x_ext, t_past, a_past, member[:, I_AMBIENT], self.cooling_w_per_k)
+            )
+        return runs[0] if len(runs) == 1 else np.mean(runs, axis=0)
+
+    def narx_window_heat_w(
+        self,
+        model: NarxModel,
+        raw: NDArray[np.float64],
+        temps: NDArray[np.float64],
+        window_s: int,
+    ) -> float:
+        """Mean of the heat-form model's one-step heat over the last `window_s` logged ticks."""
+        spec = model.spec
+        lag = max(spec.max_input_delay, spec.max_feedback_delay)
+        rows = np.arange(max(lag, len(raw) - window_s), len(raw))
+        if not len(rows):
+            return 0.0
+        feats = feature_matrix(spec.inputs, raw, self.ctx)
+        fb = temps - raw[:, I_AMBIENT] if spec.feedback == "temp_rel_k" else temps
+        return float(np.mean(model.predict_rows(regressors(spec, feats, fb, rows))))
+
+    def _tecm_forward(
+        self,
+        sc: ScenarioInputs,
+        raw: NDArray[np.float64],
+        temps: NDArray[np.float64],
+        temp_now_c: float,
+        tecm_state: TecmState | None,
+    ) -> NDArray[np.float64]:
+        tf = self._tecm
+        assert tf is not None
+        h = sc.members.shape[1]
+        if sc.mean_heat_window_s:
+            w = sc.mean_heat_window_s + 1
+            heat = tf.window_heat_w(raw[-w:], temps[-w:])
+            return tf.hold_heat(temp_now_c, heat, float(raw[-1, I_AMBIENT]), h)
+        state = tecm_state
+        if state is None and self.state_provider is not None:
+            state = self.state_provider()
+        if state is None:
+            state = TecmState(float(raw[-1, I_SOC]), 0.0, 0.0, temp_now_c + KELVIN)
+        state = state._replace(temp_k=temp_now_c + KELVIN)
+        current_now = float(raw[-1, I_CURRENT])
+        runs = [tf.run(state, current_now, m) for m in sc.members]
+        return runs[0] if len(runs) == 1 else np.mean(runs, axis=0)
