@@ -13,7 +13,18 @@ from packtherm.models.cell_params import CellParameterError
 from .errors import UserError
 
 # Subcommand modules under packtherm.service.commands, each with register(subparsers).
-COMMANDS = ("cell", "drivers", "simulate", "decode", "replay", "reference", "identify", "validate")
+COMMANDS = (
+    "cell",
+    "drivers",
+    "simulate",
+    "decode",
+    "replay",
+    "reference",
+    "identify",
+    "validate",
+    "train",
+    "evaluate",
+)
 
 
 def package_version() -> str:

@@ -87,6 +87,7 @@ class Forecaster:
         settings: ScenarioSettings | None = None,
         state_provider: Callable[[], TecmState | None] | None = None,
         trend_window_s: int = 60,
+        label: str | None = None,
     ) -> None:
         if isinstance(model, str) and model not in BASELINES:
             raise ForecastError(f"unknown forecaster {model!r} (a NARX model or {BASELINES})")
@@ -97,6 +98,7 @@ class Forecaster:
         self.settings = settings or ScenarioSettings()
         self.state_provider = state_provider
         self.trend_window_s = trend_window_s
+        self.label = label
         self.ctx = FeatureContext(pack, self.cooling_w_per_k)
         self._tecm = (
             baselines.TecmForward(cell, pack, cooling_w_per_k) if model == "tecm-forward" else None
@@ -104,6 +106,9 @@ class Forecaster:
 
     @property
     def name(self) -> str:
+        """The forecaster in reports: the label, or narx-<form> / the baseline's name."""
+        if self.label:
+            return self.label
         return self.model.name if isinstance(self.model, NarxModel) else self.model
 
     def history_needed(self, horizon_s: int = 120) -> int:

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any
@@ -86,7 +87,11 @@ def normal_equations(
     jtr = torch.zeros(p, dtype=theta.dtype)
     for f in chunks:
         r = f(theta).detach()
-        j = jacfwd(f)(theta)
+        with warnings.catch_warnings():  # torch registers its jvp rules with torch.jit once
+            warnings.filterwarnings(
+                "ignore", "`torch.jit.script` is deprecated", DeprecationWarning
+            )
+            j = jacfwd(f)(theta)
         jtj += j.T @ j
         jtr += j.T @ r
     return jtj, jtr
@@ -166,7 +171,7 @@ def adam(
             loss = (r @ r) / r.numel()
             loss.backward()
             opt.step()
-            total += float(loss) * r.numel()
+            total += float(loss.detach()) * r.numel()
             n += r.numel()
         with torch.no_grad():
             v = val(theta.detach()) if val else None

@@ -1,0 +1,131 @@
+"""The service's view: Forecaster on an InputHistory, every forecaster and scenario."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from forecast_helpers import HEAT_SPEC, bundled_cell, random_model, tecm_drive
+
+from packtherm.models.forecast import Forecaster, ForecastError, InputHistory, NarxSpec
+from packtherm.models.forecast.channels import I_AMBIENT
+from packtherm.models.forecast.evaluation import TruthStart
+from packtherm.models.forecast.thermal import integrate_heat
+from packtherm.models.tecm import KELVIN, Tecm
+
+
+@pytest.fixture(scope="module")
+def setup():
+    cell = bundled_cell()
+    drive = tecm_drive(cell, cooling=1.0, n=900)
+    return cell, drive
+
+
+def _history(drive, upto: int) -> InputHistory:
+    h = InputHistory(capacity=700)
+    for t in range(upto + 1):
+        r = drive.raw[t]
+        h.push(*r, drive.temp_c[t])
+    return h
+
+
+def test_tecm_forward_on_true_inputs_reproduces_a_tecm_drive(setup):
+    cell, drive = setup
+    n0 = 500
+    tecm = Tecm(cell, drive.pack, drive.cooling_w_per_k)
+    traj = tecm.simulate(drive.time_s, drive.raw[:, 0] / drive.pack.parallel,
+                         tecm.rest_state(0.8, 25.0), drive.ambient_c + KELVIN)  # fmt: skip
+    state = TruthStart(drive, cell).tecm_state(n0)
+    assert state.soc == pytest.approx(traj.soc[n0])
+    fc = Forecaster("tecm-forward", cell, drive.pack, drive.cooling_w_per_k)
+    f = fc.forecast(_history(drive, n0), drive.temp_c[n0], "oracle",
+                    oracle=drive.raw[n0 + 1 : n0 + 121], tecm_state=state)  # fmt: skip
+    np.testing.assert_allclose(f.temps_c, drive.temp_c[n0 + 1 : n0 + 121], atol=1e-7)
+    assert f.model == "tecm-forward" and f.scenario == "oracle"
+    assert f.peak_c == pytest.approx(f.temps_c.max()) and f.temps_c[f.peak_in_s - 1] == f.peak_c
+    assert f.horizon_s == 120 and f.compute_s > 0
+
+
+def test_tecm_forward_asks_the_state_provider(setup):
+    cell, drive = setup
+    start = TruthStart(drive, cell)
+    asked = []
+    fc = Forecaster("tecm-forward", cell, drive.pack, drive.cooling_w_per_k,
+                    state_provider=lambda: asked.append(1) or start.tecm_state(400))  # fmt: skip
+    fc.forecast(_history(drive, 400), drive.temp_c[400], "recent")
+    assert asked == [1]
+
+
+def test_baselines(setup):
+    cell, drive = setup
+    h = _history(drive, 300)
+    p = Forecaster("persistence", cell, drive.pack).forecast(h, 30.0)
+    assert np.all(p.temps_c == 30.0) and p.scenario == "-"
+    tr = Forecaster("trend", cell, drive.pack).forecast(h, drive.temp_c[300])
+    slope = np.polyfit(np.arange(61.0), drive.temp_c[240:301], 1)[0]
+    np.testing.assert_allclose(np.diff(tr.temps_c), slope, rtol=1e-9)
+
+
+def test_narx_heat_average_holds_the_models_own_recent_heat(setup):
+    cell, drive = setup
+    spec = NarxSpec(**HEAT_SPEC, thermal_mass_j_per_k=cell.thermal_mass_j_per_k)
+    model = random_model(spec, seed=3)
+    fc = Forecaster(model, cell, drive.pack, drive.cooling_w_per_k)
+    n0 = 600
+    h = _history(drive, n0)
+    f = fc.forecast(h, drive.temp_c[n0], "heat-average")
+    block = h.window(fc.history_needed())
+    heat = fc.narx_window_heat_w(model, block[:, :7], block[:, 7], 300)
+    expect = integrate_heat(drive.temp_c[n0], np.full(120, heat), np.full(120, drive.raw[n0, I_AMBIENT]),
+                            drive.cooling_w_per_k, cell.thermal_mass_j_per_k)  # fmt: skip
+    np.testing.assert_allclose(f.temps_c, expect, atol=1e-12)
+    assert f.model == "narx-heat" and f.members == 4
+    for sc in ("recent", "hold", "aggressive"):
+        g = fc.forecast(h, drive.temp_c[n0], sc)
+        assert g.scenario == sc and g.temps_c.shape == (120,) and np.all(np.isfinite(g.temps_c))
+
+
+def test_temperature_form_averages_the_replays(setup):
+    cell, drive = setup
+    spec = NarxSpec(target="increment", inputs=HEAT_SPEC["inputs"], input_delays=(0, 1),
+                    feedback="temp_rel_k", feedback_delays=(1,))  # fmt: skip
+    model = random_model(spec, seed=5)
+    fc = Forecaster(model, cell, drive.pack, drive.cooling_w_per_k)
+    h = _history(drive, 600)
+    f = fc.forecast(h, drive.temp_c[600], "heat-average")
+    assert f.model == "narx-temperature" and f.members == 4
+
+
+def test_errors(setup):
+    cell, drive = setup
+    fc = Forecaster("tecm-forward", cell, drive.pack)
+    with pytest.raises(ForecastError, match="no input history"):
+        fc.forecast(InputHistory(10), 25.0)
+    with pytest.raises(ForecastError, match="unknown scenario"):
+        fc.forecast(_history(drive, 50), 25.0, "sunny")
+    with pytest.raises(ForecastError, match="oracle"):
+        fc.forecast(_history(drive, 50), 25.0, "oracle")
+    with pytest.raises(ForecastError, match="unknown forecaster"):
+        Forecaster("crystal-ball", cell, drive.pack)
+
+
+def test_short_history_still_forecasts(setup):
+    cell, drive = setup
+    spec = NarxSpec(**{**HEAT_SPEC, "input_delays": (0, 1, 2, 3)}, thermal_mass_j_per_k=693.2)
+    fc = Forecaster(random_model(spec), cell, drive.pack, drive.cooling_w_per_k)
+    h = InputHistory(50)
+    h.push(*drive.raw[0], drive.temp_c[0])
+    for sc in ("recent", "hold", "aggressive", "heat-average"):
+        assert np.all(np.isfinite(fc.forecast(h, drive.temp_c[0], sc).temps_c))
+
+
+def test_the_runtime_imports_without_torch():
+    code = (
+        "import sys; sys.modules['torch'] = None\n"
+        "import packtherm.models.forecast as f, packtherm.service.commands.evaluate\n"
+        "assert f.load_model and f.Forecaster\n"
+        "assert sys.modules['torch'] is None\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True)
