@@ -12,6 +12,7 @@ from forecast_helpers import HEAT_SPEC, bundled_cell, random_model, tecm_drive
 from packtherm.models.forecast import Forecaster, ForecastError, InputHistory, NarxSpec
 from packtherm.models.forecast.channels import I_AMBIENT
 from packtherm.models.forecast.evaluation import TruthStart
+from packtherm.models.forecast.scenarios import ScenarioSettings, same_mode_mask
 from packtherm.models.forecast.thermal import integrate_heat
 from packtherm.models.tecm import KELVIN, Tecm
 
@@ -77,14 +78,43 @@ def test_narx_heat_average_holds_the_models_own_recent_heat(setup):
     h = _history(drive, n0)
     f = fc.forecast(h, drive.temp_c[n0], "heat-average")
     block = h.window(fc.history_needed())
-    heat = fc.narx_window_heat_w(model, block[:, :7], block[:, 7], 300)
+    w = fc.settings.heat_window_s
+    mask = same_mode_mask(block[-w:, :7], fc.settings)
+    assert mask.all()  # this drive never stands on a charger
+    heat = fc.narx_window_heat_w(model, block[:, :7], block[:, 7], w)
     expect = integrate_heat(drive.temp_c[n0], np.full(120, heat), np.full(120, drive.raw[n0, I_AMBIENT]),
                             drive.cooling_w_per_k, cell.thermal_mass_j_per_k)  # fmt: skip
     np.testing.assert_allclose(f.temps_c, expect, atol=1e-12)
-    assert f.model == "narx-heat" and f.members == 4
+    assert f.model == "narx-heat" and f.members == 2  # replays ending now and 80 s ago
     for sc in ("recent", "hold", "aggressive"):
         g = fc.forecast(h, drive.temp_c[n0], sc)
         assert g.scenario == sc and g.temps_c.shape == (120,) and np.all(np.isfinite(g.temps_c))
+
+
+def test_heat_average_keeps_a_charge_apart_from_driving(setup):
+    """After a terminus charge the driving heat is averaged; on the charger, the charge's."""
+    cell, drive = setup
+    raw, temps = drive.raw.copy(), drive.temp_c.copy()
+    raw[300:420, 0] = -40.0 * drive.pack.parallel  # 2C charge, standing
+    raw[300:420, 2] = 0.0
+    charged = type(drive)(
+        drive.name, "test", drive.pack, drive.cooling_w_per_k, drive.time_s, raw, temps
+    )
+    fc = Forecaster("tecm-forward", cell, drive.pack, drive.cooling_w_per_k)
+    mixed = Forecaster("tecm-forward", cell, drive.pack, drive.cooling_w_per_k,
+                       settings=ScenarioSettings(heat_same_mode=False))  # fmt: skip
+    for n0, on_charger in ((410, True), (470, False)):
+        h = _history(charged, n0)
+        block = h.window(fc.history_needed())
+        mask = same_mode_mask(block[-200:, :7], fc.settings)
+        assert mask.sum() == (111 if on_charger else 80)  # charge ticks 300-419 of the window
+        expect = fc._tecm.window_heat_w(block[-201:, :7], block[-201:, 7], mask)
+        allheat = fc._tecm.window_heat_w(block[-201:, :7], block[-201:, 7])
+        got = fc.forecast(h, temps[n0], "heat-average").temps_c
+        ref = fc._tecm.hold_heat(temps[n0], expect, 25.0, 120)
+        np.testing.assert_allclose(got, ref, atol=1e-12)
+        assert abs(expect - allheat) > 0.05  # the mode changes the held heat
+        assert not np.allclose(mixed.forecast(h, temps[n0], "heat-average").temps_c, got)
 
 
 def test_temperature_form_averages_the_replays(setup):
@@ -95,7 +125,7 @@ def test_temperature_form_averages_the_replays(setup):
     fc = Forecaster(model, cell, drive.pack, drive.cooling_w_per_k)
     h = _history(drive, 600)
     f = fc.forecast(h, drive.temp_c[600], "heat-average")
-    assert f.model == "narx-temperature" and f.members == 4
+    assert f.model == "narx-temperature" and f.members == 2
 
 
 def test_errors(setup):

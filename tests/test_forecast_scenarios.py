@@ -17,7 +17,9 @@ from packtherm.models.forecast.scenarios import (
     ScenarioError,
     ScenarioSettings,
     build_scenario,
+    charging,
     replay_ends,
+    same_mode_mask,
 )
 from packtherm.models.style_tracker import StyleTracker
 
@@ -86,7 +88,7 @@ def test_aggressive_scales_to_the_style_envelope():
 
 def test_heat_average_window_and_replays():
     raw = _history()
-    s = ScenarioSettings(heat_window_s=300, replay_stride_s=60)
+    s = ScenarioSettings(heat_window_s=300, replay_stride_s=60, heat_same_mode=False)
     sc = build_scenario("heat-average", raw, 120, s)
     assert sc.mean_heat_window_s == 300
     assert replay_ends(300, 120, 60) == [0, 60, 120, 180]
@@ -107,3 +109,23 @@ def test_oracle_and_unknown():
         build_scenario("oracle", raw, 120, oracle=fut[:10])
     with pytest.raises(ScenarioError, match="unknown scenario"):
         build_scenario("sunny", raw, 120)
+
+
+def test_the_present_mode_selects_the_heat_ticks():
+    raw = _history()
+    raw[400:550, I_CURRENT] = -200.0  # a terminus charge: standing, negative current
+    raw[400:550, 2] = 0.0
+    s = ScenarioSettings()
+    c = charging(raw, s)
+    assert c[400:550].all() and c.sum() == 150
+    driving = same_mode_mask(raw[-200:], s)  # now driving: the charge's ticks are left out
+    np.testing.assert_array_equal(driving, ~c[-200:])
+    on_charger = same_mode_mask(raw[:520][-200:], s)  # now charging: only the charge's
+    np.testing.assert_array_equal(on_charger, c[:520][-200:])
+    sc = build_scenario("heat-average", raw, 120, s)
+    assert (
+        sc.mean_heat_window_s == 200 and sc.heat_mask is not None and sc.heat_mask.sum() == 200 - 50
+    )
+    regen = raw[:300].copy()  # a negative current while moving is regeneration, not a charge
+    regen[-10:, I_CURRENT] = -50.0
+    assert not charging(regen, s).any()

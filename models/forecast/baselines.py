@@ -66,8 +66,14 @@ class TecmForward:
         traj = self.tecm.simulate(np.arange(h + 1.0), current, state, amb + KELVIN)
         return traj.temp_k[1:] - KELVIN
 
-    def window_heat_w(self, raw: NDArray[np.float64], temps_c: NDArray[np.float64]) -> float:
-        """Mean cell heat rate (W) the TECM gives for a history block's logged current."""
+    def window_heat_w(
+        self,
+        raw: NDArray[np.float64],
+        temps_c: NDArray[np.float64],
+        mask: NDArray[np.bool_] | None = None,
+    ) -> float:
+        """Mean cell heat rate (W) the TECM gives for a history block's logged current (over
+        the steps `mask`, aligned to the block's end, selects)."""
         if len(raw) < 2:
             return 0.0
         start = self.tecm.rest_state(float(raw[0, I_SOC]), float(temps_c[0]))
@@ -77,7 +83,10 @@ class TecmForward:
             start,
             raw[:, I_AMBIENT] + KELVIN,
         )
-        return float(np.mean(traj.heat_w[1:]))
+        heat = traj.heat_w[1:]
+        if mask is not None and len(mask) >= len(heat) and mask[len(mask) - len(heat) :].any():
+            heat = heat[mask[len(mask) - len(heat) :]]
+        return float(np.mean(heat))
 
     def hold_heat(
         self, temp_now_c: float, heat_w: float, ambient_c: float, horizon_s: int

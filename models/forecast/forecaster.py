@@ -197,7 +197,7 @@ class Forecaster:
             temps = np.concatenate([np.repeat(temps[:1], pad), temps])
         amb_now = raw[-1, I_AMBIENT]
         if spec.form == "heat" and sc.mean_heat_window_s:
-            heat = self.narx_window_heat_w(model, raw, temps, sc.mean_heat_window_s)
+            heat = self.narx_window_heat_w(model, raw, temps, sc.mean_heat_window_s, sc.heat_mask)
             return integrate_heat(
                 temp_now_c,
                 np.full(h, heat),
@@ -222,11 +222,17 @@ class Forecaster:
         raw: NDArray[np.float64],
         temps: NDArray[np.float64],
         window_s: int,
+        mask: NDArray[np.bool_] | None = None,
     ) -> float:
-        """Mean of the heat-form model's one-step heat over the last `window_s` logged ticks."""
+        """Mean of the heat-form model's one-step heat over the last `window_s` logged ticks
+        (those of them `mask`, aligned to the window's end, selects)."""
         spec = model.spec
         lag = max(spec.max_input_delay, spec.max_feedback_delay)
         rows = np.arange(max(lag, len(raw) - window_s), len(raw))
+        if mask is not None:
+            m = mask[len(mask) - len(rows) :] if len(mask) >= len(rows) else None
+            if m is not None and m.any():
+                rows = rows[m]
         if not len(rows):
             return 0.0
         feats = feature_matrix(spec.inputs, raw, self.ctx)
@@ -246,7 +252,7 @@ class Forecaster:
         h = sc.members.shape[1]
         if sc.mean_heat_window_s:
             w = sc.mean_heat_window_s + 1
-            heat = tf.window_heat_w(raw[-w:], temps[-w:])
+            heat = tf.window_heat_w(raw[-w:], temps[-w:], sc.heat_mask)
             return tf.hold_heat(temp_now_c, heat, float(raw[-1, I_AMBIENT]), h)
         state = tecm_state
         if state is None and self.state_provider is not None:

@@ -12,13 +12,19 @@ coming heat. Each scenario turns the recent history into one or more future raw 
   live style tracker's windows (60 s, 10 min), plus `aggressive_margin`, over the replay's
   own mean |a|; the factor stays within 1 .. `aggressive_max`. A stress case for
   pre-cooling, not a best guess.
-- `heat-average`: the load of the last `heat_window_s` seconds on average. Models with a
-  heat rate (the heat-form NARX, TECM-forward) hold the mean heat rate of that window,
-  estimated by the model itself from the logged inputs (`mean_heat_window_s`); a model
-  without one (the temperature-form NARX) runs on replays of the window's successive H-s
-  stretches (`members`) and averages them. The temperature over two minutes depends on
-  the heat's mean far more than on its timing, and the mean of the last five minutes is
-  a steadier guess of it than any one replayed stretch.
+- `heat-average` (packtherm's own): the load of the last `heat_window_s` seconds (200)
+  on average, counting only the ticks of the present mode (`heat_same_mode`): while the
+  bus stands on a charger (negative current below 1 km/h) the charge's heat, while it
+  drives the driving heat. Models with a heat rate (the heat-form NARX, TECM-forward)
+  hold the mean heat rate of those ticks, estimated by the model itself from the logged
+  inputs (`mean_heat_window_s`, `heat_mask`); a model without one (the temperature-form
+  NARX) runs on replays of the window's successive H-s stretches (`members`) and averages
+  them. Why: over two minutes the temperature depends on the heat's mean far more than on
+  its timing, and a few minutes' mean is a steadier guess of it than any one replayed
+  stretch; a terminus charge (2C for five minutes) heats at a rate unlike driving, and
+  mixing the two mis-predicts both the charge and the first minutes after it. On the
+  validation drives a 200 s window of the present mode measured best of 90-900 s, with
+  and without the mode (docs/forecast.md).
 - `oracle`: the true future inputs, for evaluation only.
 
 Every replay continues SOC from its present value (the replayed SOC changes are added)
@@ -34,7 +40,16 @@ from numpy.typing import NDArray
 
 from packtherm.models.style_tracker import StyleState
 
-from .channels import CHANNELS, I_ACCEL, I_AMBIENT, I_CURRENT, I_PEDAL, I_SOC, I_VOLTAGE
+from .channels import (
+    CHANNELS,
+    I_ACCEL,
+    I_AMBIENT,
+    I_CURRENT,
+    I_PEDAL,
+    I_SOC,
+    I_SPEED,
+    I_VOLTAGE,
+)
 
 SCENARIOS = ("recent", "hold", "aggressive", "heat-average", "oracle")
 ONBOARD_SCENARIOS = SCENARIOS[:-1]
@@ -48,7 +63,9 @@ class ScenarioError(ValueError):
 class ScenarioSettings:
     """Tunable scenario constants (defaults: the values the evaluation selected)."""
 
-    heat_window_s: int = 300
+    heat_window_s: int = 200
+    heat_same_mode: bool = True  # heat-average over the ticks of the present mode only
+    charge_speed_kmh: float = 1.0  # below this speed a negative current is a charger's
     replay_stride_s: int = 60
     aggressive_margin: float = 0.2
     aggressive_max: float = 2.0
@@ -67,6 +84,7 @@ class ScenarioInputs:
     members: NDArray[np.float64]  # (M, H, len(CHANNELS))
     mean_heat_window_s: int | None = None
     aggressive_factor: float | None = None
+    heat_mask: NDArray[np.bool_] | None = None  # which of the window's last ticks count
 
 
 def build_scenario(
@@ -97,7 +115,8 @@ def build_scenario(
         w = settings.heat_window_s
         ends = replay_ends(w, h, settings.replay_stride_s)
         members = np.stack([replay(raw, h, e) for e in ends])
-        return ScenarioInputs(name, members, w)
+        mask = same_mode_mask(raw[-w:], settings) if settings.heat_same_mode else None
+        return ScenarioInputs(name, members, w, heat_mask=mask)
     if name == "oracle":
         if oracle is None:
             raise ScenarioError("the oracle scenario needs the true future inputs")
@@ -133,6 +152,18 @@ def replay(raw: NDArray[np.float64], horizon_s: int, end_back: int) -> NDArray[n
     fut[:, I_SOC] = raw[-1, I_SOC] + np.cumsum(steps)
     fut[:, I_AMBIENT] = raw[-1, I_AMBIENT]
     return fut
+
+
+def charging(raw: NDArray[np.float64], settings: ScenarioSettings) -> NDArray[np.bool_]:
+    """Ticks on a charger: standing still with a negative (charging) current."""
+    return (raw[:, I_SPEED] < settings.charge_speed_kmh) & (raw[:, I_CURRENT] < 0.0)
+
+
+def same_mode_mask(raw: NDArray[np.float64], settings: ScenarioSettings) -> NDArray[np.bool_]:
+    """The ticks of a window in the present mode (charging, or driving); all if none are."""
+    c = charging(raw, settings)
+    mask = c if c[-1] else ~c
+    return mask if mask.any() else np.ones(len(raw), dtype=bool)
 
 
 def mean_abs_accel(accel: NDArray[np.float64]) -> float:

@@ -1,9 +1,11 @@
 """Training the NARX network in torch: Levenberg-Marquardt as MATLAB's trainlm, or Adam.
 
-`levenberg_marquardt` minimises the mean square of a residual vector r(theta): the
-Jacobian J of the residuals comes from `torch.func.jacfwd` (forward mode: one pass per
-parameter, ~100 of them, instead of one per residual), accumulated as J^T J and J^T r over
-chunks of the data, and each epoch solves (J^T J + mu I) d = -J^T r. The damping follows
+`levenberg_marquardt` minimises the mean square of a residual vector r(theta), given as
+chunks of the data. The Jacobian J of each chunk comes from `torch.func`: open loop, one
+residual per sample, as per-sample reverse-mode gradients (`vmap(jacrev(...))`); closed
+loop, where each residual depends on the whole unrolled window, in forward mode
+(`jacfwd`: one pass per parameter, ~100 of them, instead of one per residual). They are
+accumulated as J^T J and J^T r, and each epoch solves (J^T J + mu I) d = -J^T r. The damping follows
 trainlm: mu starts at 1e-3, a step that does not lower the loss is rejected and retried
 with mu x 10, an accepted step divides mu by 10, training stops when mu exceeds 1e10, the
 gradient falls below 1e-7, or the validation loss has not improved for `max_fail` epochs
@@ -28,13 +30,32 @@ from typing import Any
 
 import numpy as np
 import torch
-from torch.func import jacfwd
+from torch.func import jacfwd, jacrev, vmap
 
 from . import torch_narx as tn
 from .dataset import Drive, OpenLoop, closed_loop_windows, data_hash, of_split, open_loop_rows
 from .network import NarxModel, NarxSpec, Normalisation
 
 Residuals = Callable[[torch.Tensor], torch.Tensor]
+
+
+@dataclass(frozen=True)
+class Chunk:
+    """A block of residuals r(theta) and, optionally, how to get its Jacobian (default jacfwd)."""
+
+    residuals: Residuals
+    jacobian: Callable[[torch.Tensor], torch.Tensor] | None = None
+
+    def jac(self, theta: torch.Tensor) -> torch.Tensor:
+        with warnings.catch_warnings():  # torch registers its jvp rules with torch.jit once
+            warnings.filterwarnings(
+                "ignore", "`torch.jit.script` is deprecated", DeprecationWarning
+            )
+            return (self.jacobian or jacfwd(self.residuals))(theta)
+
+
+def _chunks(chunks: Sequence[Chunk | Residuals]) -> list[Chunk]:
+    return [c if isinstance(c, Chunk) else Chunk(c) for c in chunks]
 
 
 @dataclass(frozen=True)
@@ -68,43 +89,41 @@ class LMResult:
     best_val: float | None
 
 
-def _sse(chunks: Sequence[Residuals], theta: torch.Tensor) -> tuple[float, int]:
+def _sse(chunks: Sequence[Chunk], theta: torch.Tensor) -> tuple[float, int]:
     s, n = 0.0, 0
     with torch.no_grad():
-        for f in chunks:
-            r = f(theta)
+        for c in chunks:
+            r = c.residuals(theta)
             s += float(r @ r)
             n += r.numel()
     return s, n
 
 
 def normal_equations(
-    chunks: Sequence[Residuals], theta: torch.Tensor
+    chunks: Sequence[Chunk | Residuals], theta: torch.Tensor
 ) -> tuple[torch.Tensor, torch.Tensor]:
-    """J^T J and J^T r summed over the residual chunks, J from torch.func.jacfwd."""
+    """J^T J and J^T r summed over the residual chunks."""
     p = theta.numel()
     jtj = torch.zeros((p, p), dtype=theta.dtype)
     jtr = torch.zeros(p, dtype=theta.dtype)
-    for f in chunks:
-        r = f(theta).detach()
-        with warnings.catch_warnings():  # torch registers its jvp rules with torch.jit once
-            warnings.filterwarnings(
-                "ignore", "`torch.jit.script` is deprecated", DeprecationWarning
-            )
-            j = jacfwd(f)(theta)
+    for c in _chunks(chunks):
+        with torch.no_grad():
+            r = c.residuals(theta)
+        j = c.jac(theta)
         jtj += j.T @ j
         jtr += j.T @ r
     return jtj, jtr
 
 
 def levenberg_marquardt(
-    chunks: Sequence[Residuals],
+    chunks: Sequence[Chunk | Residuals],
     theta: torch.Tensor,
     settings: LMSettings = LMSettings(),
     val: Callable[[torch.Tensor], float] | None = None,
     progress: Callable[[EpochRecord], None] | None = None,
 ) -> LMResult:
     """Minimise the mean square of the concatenated residual chunks (module docstring)."""
+    chunks = _chunks(chunks)
     theta = theta.detach().clone()
     sse, n = _sse(chunks, theta)
     mu = settings.mu
@@ -150,7 +169,7 @@ def levenberg_marquardt(
 
 
 def adam(
-    chunks: Sequence[Residuals],
+    chunks: Sequence[Chunk | Residuals],
     theta: torch.Tensor,
     epochs: int = 300,
     lr: float = 1e-2,
@@ -159,15 +178,16 @@ def adam(
     progress: Callable[[EpochRecord], None] | None = None,
 ) -> LMResult:
     """Adam on the same loss (full batch per chunk), early stopping on `val` (comparison)."""
+    chunks = _chunks(chunks)
     theta = theta.detach().clone().requires_grad_(True)
     opt = torch.optim.Adam([theta], lr=lr)
     history: list[EpochRecord] = []
     best, best_val, best_epoch, fails, stop = theta.detach().clone(), None, 0, 0, "max_epochs"
     for epoch in range(1, epochs + 1):
         total, n = 0.0, 0
-        for f in chunks:
+        for c in chunks:
             opt.zero_grad()
-            r = f(theta)
+            r = c.residuals(theta)
             loss = (r @ r) / r.numel()
             loss.backward()
             opt.step()
@@ -198,7 +218,7 @@ class TrainSettings:
     algorithm: str = "lm"  # lm | adam
     restarts: int = 3
     seed: int = 1
-    row_stride: int = 1  # open-loop rows: every n-th sample
+    row_stride: int = 2  # open-loop rows: every n-th sample (1 Hz neighbours are near-copies)
     chunk_rows: int = 20000
     lm: LMSettings = field(default_factory=LMSettings)
     horizon_s: int = 120
@@ -247,12 +267,19 @@ def _normalised(spec: NarxSpec, norm: Normalisation, rows: OpenLoop):
     return xn, yn
 
 
-def open_loop_chunks(spec: NarxSpec, xn: torch.Tensor, yn: torch.Tensor, size: int):
-    """Residual functions over row chunks of normalised data."""
+def open_loop_chunks(spec: NarxSpec, xn: torch.Tensor, yn: torch.Tensor, size: int) -> list[Chunk]:
+    """Residual chunks over rows of normalised data; Jacobian as per-sample gradients."""
 
-    def make(a: int, b: int) -> Residuals:
+    def one(theta: torch.Tensor, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        return tn.forward(spec, theta, x[None])[0] - y
+
+    per_sample = vmap(jacrev(one), in_dims=(None, 0, 0))
+
+    def make(a: int, b: int) -> Chunk:
         x, y = xn[a:b], yn[a:b]
-        return lambda theta: tn.forward(spec, theta, x) - y
+        return Chunk(
+            lambda theta: tn.forward(spec, theta, x) - y, lambda theta: per_sample(theta, x, y)
+        )
 
     return [make(a, min(a + size, len(yn))) for a in range(0, len(yn), size)]
 
@@ -279,9 +306,11 @@ def fit(
     drives: Sequence[Drive],
     settings: TrainSettings = TrainSettings(),
     progress: Callable[[str, EpochRecord], None] | None = None,
-    threads: int = 2,
+    threads: int = 1,
 ) -> FitResult:
     """Train `spec` on the train drives, select on the val drives (module docstring)."""
+    # one thread by default: these are small tensors, and on a shared machine a second
+    # thread waiting for a busy core made the closed-loop Jacobian 15x slower
     torch.set_num_threads(max(1, min(2, threads)))
     t0 = time.perf_counter()
     train, val = of_split(drives, "train"), of_split(drives, "val")
@@ -374,12 +403,12 @@ def _fine_tune(
     """LM on closed-loop forecast errors of training windows, early stop on val windows."""
     w = closed_loop_windows(spec, train, settings.horizon_s, settings.closed_loop_stride_s)
     every = settings.closed_loop_every_s
-    chunks: list[Residuals] = []
+    chunks: list[Chunk] = []
     for a in range(0, len(w), settings.closed_loop_chunk):
         idx = slice(a, a + settings.closed_loop_chunk)
         sub = type(w)(**{k: getattr(w, k)[idx] for k in w.__dataclass_fields__})
         cl = tn.ClosedLoop(spec, norm, sub)
-        chunks.append(lambda th, cl=cl: cl.residuals(th, every))
+        chunks.append(Chunk(lambda th, cl=cl: cl.residuals(th, every)))
     lm = LMSettings(**{**asdict(settings.lm), "max_epochs": settings.closed_loop_epochs})
     cb = (lambda rec: progress("closed loop", rec)) if progress else None
     res = levenberg_marquardt(chunks, theta, lm, lambda th: closed_loop_mse(vcl, th), cb)

@@ -69,10 +69,10 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--closed-loop-epochs", type=int, default=0,
                    help="LM epochs of closed-loop fine-tune over the horizon (default 0: none)")  # fmt: skip
     p.add_argument("--horizon", type=int, default=120, help="forecast horizon, s (default 120)")
-    p.add_argument("--row-stride", type=int, default=1, help="use every n-th sample (default 1)")
+    p.add_argument("--row-stride", type=int, default=2, help="fit every n-th sample (default 2)")
     p.add_argument("--blocks", default="0.7,0.15,0.15",
                    help="train,val,test shares of each DRIVE.csv log (default 0.7,0.15,0.15)")  # fmt: skip
-    p.add_argument("--threads", type=int, default=2, help="torch threads, at most 2 (default 2)")
+    p.add_argument("--threads", type=int, default=1, help="torch threads, 1 or 2 (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -147,6 +147,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"training needs torch (pip install 'packtherm[train]'): {exc}") from None
     for opt in ("restarts", "epochs", "horizon", "row_stride", "threads"):
         fi.positive_int(f"--{opt.replace('_', '-')}", getattr(args, opt))
+    if args.threads > 2:
+        raise UserError(f"--threads {args.threads}: at most 2 (the machine's other work needs the rest)")
     if args.closed_loop_epochs < 0:
         raise UserError(f"--closed-loop-epochs {args.closed_loop_epochs}: must be >= 0")
     if not str(args.out).endswith(".npz"):
