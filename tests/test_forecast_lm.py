@@ -81,7 +81,9 @@ def drives():
 
 def test_fit_records_seeds_and_keeps_the_best_restart(drives):
     spec = NarxSpec(**HEAT_SPEC, thermal_mass_j_per_k=693.2)
-    s = lm.TrainSettings(restarts=2, seed=5, lm=lm.LMSettings(max_epochs=15), val_stride_s=40)
+    s = lm.TrainSettings(
+        restarts=2, seed=5, lm=lm.LMSettings(max_epochs=15), val_stride_s=40, row_stride=1
+    )
     res = lm.fit(spec, drives, s)
     seeds = [r["seed"] for r in res.restarts]
     assert seeds == [5, 6] and res.model.metadata["training"]["seeds"] == seeds

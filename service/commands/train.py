@@ -148,7 +148,9 @@ def run(args: argparse.Namespace) -> int:
     for opt in ("restarts", "epochs", "horizon", "row_stride", "threads"):
         fi.positive_int(f"--{opt.replace('_', '-')}", getattr(args, opt))
     if args.threads > 2:
-        raise UserError(f"--threads {args.threads}: at most 2 (the machine's other work needs the rest)")
+        raise UserError(
+            f"--threads {args.threads}: at most 2 (the machine's other work needs the rest)"
+        )
     if args.closed_loop_epochs < 0:
         raise UserError(f"--closed-loop-epochs {args.closed_loop_epochs}: must be >= 0")
     if not str(args.out).endswith(".npz"):
