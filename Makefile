@@ -4,7 +4,7 @@ PYTHON ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test bench vm-deps clean
+.PHONY: demo test bench forecast-model vm-deps clean
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -19,6 +19,13 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	for b in bench/bench_*.py; do $(VENV)/bin/python $$b || exit 1; done
+
+# The shipped NARX forecaster, rebuilt from the reference drives (`make training-data`
+# writes them to out/reference-drives): the exact command is in deploy/models/narx-city-bus.json.
+TRAINING_DATA ?= out/reference-drives
+
+forecast-model: $(STAMP)
+	$(VENV)/bin/packtherm train --manifest $(TRAINING_DATA)/manifest.json --out deploy/models/narx-city-bus.npz
 
 vm-deps:
 	bash deploy/vcan-vm/install-deps.sh

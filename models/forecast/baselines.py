@@ -38,7 +38,7 @@ def trend(
     x = np.arange(len(y), dtype=float)
     x -= x.mean()
     slope = float(np.dot(x, y - y.mean()) / np.dot(x, x))
-    return temp_now_c + slope * np.arange(1, horizon_s + 1)
+    return temp_now_c + slope * np.arange(1.0, horizon_s + 1.0)
 
 
 class TecmForward:

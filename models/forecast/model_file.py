@@ -46,7 +46,7 @@ def save_model(model: NarxModel, path: str | Path) -> None:
     }
     arrays = {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items()}
     with Path(path).open("wb") as f:
-        np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)
+        np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)  # type: ignore[arg-type]
 
 
 def load_model(path: str | Path) -> NarxModel:

@@ -26,6 +26,7 @@ import time
 import warnings
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -407,8 +408,7 @@ def _fine_tune(
     for a in range(0, len(w), settings.closed_loop_chunk):
         idx = slice(a, a + settings.closed_loop_chunk)
         sub = type(w)(**{k: getattr(w, k)[idx] for k in w.__dataclass_fields__})
-        cl = tn.ClosedLoop(spec, norm, sub)
-        chunks.append(Chunk(lambda th, cl=cl: cl.residuals(th, every)))
+        chunks.append(Chunk(partial(tn.ClosedLoop(spec, norm, sub).residuals, every=every)))
     lm = LMSettings(**{**asdict(settings.lm), "max_epochs": settings.closed_loop_epochs})
     cb = (lambda rec: progress("closed loop", rec)) if progress else None
     res = levenberg_marquardt(chunks, theta, lm, lambda th: closed_loop_mse(vcl, th), cb)
