@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test test-fast bench vm-deps wheel-check training-data clean
+.PHONY: demo test test-fast bench vm-deps wheel-check training-data forecast-model clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -15,9 +15,10 @@ $(VENV)/.installed-base: pyproject.toml setup.py | $(PY)
 	$(VENV)/bin/pip install --quiet -e .
 	touch $@
 
-# + pytest, ruff (dev) and PyBaMM, factor-analyzer (reference): what the tests use
+# + pytest, ruff, zenoh-cli (dev), PyBaMM, factor-analyzer (reference) and the CPU torch
+# (train): what the tests use
 $(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
-	$(VENV)/bin/pip install --quiet -e ".[dev,reference]"
+	$(VENV)/bin/pip install --quiet -e ".[dev,reference,train]"
 	touch $@
 
 demo: $(VENV)/.installed-base
@@ -32,6 +33,19 @@ test-fast: $(VENV)/.installed-test
 
 bench: $(VENV)/.installed-test
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+
+# The reference-drive set (physics-cell drives; train/val/test splits) the estimator and
+# forecaster benchmarks and the shipped model use; ~25 min on 2 cores, cached by PyBaMM.
+TRAINING_DATA ?= out/reference-drives
+JOBS ?= 2
+
+training-data: $(VENV)/.installed-test
+	$(PY) tools/reference_drives.py --work $(TRAINING_DATA) --jobs $(JOBS)
+
+# The shipped NARX forecaster, rebuilt from those drives: the exact command is in
+# deploy/models/narx-city-bus.json.
+forecast-model: $(VENV)/.installed-test
+	$(VENV)/bin/packtherm train --manifest $(TRAINING_DATA)/manifest.json --out deploy/models/narx-city-bus.npz
 
 vm-deps:
 	bash tools/vcan-vm/install-deps.sh

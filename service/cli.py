@@ -10,12 +10,12 @@ from importlib.metadata import PackageNotFoundError, version
 
 from packtherm.models.cell.params import CellParameterError
 
-from .errors import EX_CONFIG, EX_USAGE_ERROR, ConfigExit, UserError
+from .errors import EX_CONFIG, EX_USAGE_ERROR, ServiceConfigError, UserError
 
 # Subcommand modules under packtherm.service.commands, each with register(subparsers).
 COMMANDS = (
     "cell", "styles", "simulate", "decode", "replay", "reference", "identify", "validate",
-    "estimate",
+    "estimate", "train", "evaluate", "run",
 )  # fmt: skip
 
 
@@ -48,7 +48,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 0
     try:
         return int(args.func(args) or 0)
-    except ConfigExit as exc:
+    except ServiceConfigError as exc:
         print(f"packtherm {args.command}: config error: {exc}", file=sys.stderr)
         return EX_CONFIG
     except (UserError, CellParameterError) as exc:

@@ -1,6 +1,6 @@
 """User-facing errors: one line on stderr, never a traceback.
 
-`UserError` (exit 2) is a mistake in an argument or an input file; `ConfigExit` (exit 78,
+`UserError` (exit 2) is a mistake in an argument or an input file; `ServiceConfigError` (exit 78,
 EX_CONFIG from sysexits.h) is a service configuration the service cannot start with, so
 a supervisor (systemd) can tell a broken configuration from a crash.
 """
@@ -15,5 +15,5 @@ class UserError(Exception):
     """A mistake in the user's input (argument, file, configuration); the message says which."""
 
 
-class ConfigExit(UserError):
+class ServiceConfigError(UserError):
     """The service's configuration (or a file it names) is unusable; exit status 78."""

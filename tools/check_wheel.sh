@@ -25,12 +25,19 @@ import importlib, pkgutil, sys
 from pathlib import Path
 import packtherm.models, packtherm.drivers, packtherm.service, packtherm.deploy
 repo = Path(sys.argv[1])
+# modules of an optional extra: without it they must fail on exactly that import
+OPTIONAL = {"packtherm.models.forecast.train_lm": "torch",
+            "packtherm.models.forecast.torch_narx": "torch"}
 names = []
 for pkg in (packtherm.models, packtherm.drivers, packtherm.service):
     for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
         names.append(info.name)
 for name in names:
-    module = importlib.import_module(name)
+    try:
+        module = importlib.import_module(name)
+    except ModuleNotFoundError as exc:
+        assert OPTIONAL.get(name) == exc.name, f"{name}: {exc}"
+        continue
     assert str(repo) not in str(getattr(module, "__file__", "")), f"{name} imported from the checkout"
 # every source module of the checkout is in the wheel
 expected = set()

@@ -22,11 +22,15 @@ from typing import Any
 from packtherm.drivers.can_source import SourceError
 from packtherm.drivers.signal_map import SignalMapError
 from packtherm.drivers.zenoh_publisher import ZenohPublisher, key_of
-from packtherm.drivers.zenoh_session import ZenohConfigError, add_zenoh_arguments, settings_from_args
+from packtherm.drivers.zenoh_session import (
+    ZenohConfigError,
+    add_zenoh_arguments,
+    settings_from_args,
+)
 from packtherm.models.cell.params import CellParameterError
 from packtherm.models.forecast import ModelFileError
 from packtherm.service.config import ConfigError, ServiceConfig, load_config
-from packtherm.service.errors import ConfigExit, UserError
+from packtherm.service.errors import ServiceConfigError, UserError
 from packtherm.service.runner import Runner
 
 log = logging.getLogger("packtherm.service")
@@ -60,7 +64,7 @@ def config_from_args(args: argparse.Namespace) -> ServiceConfig:
         config = load_config(args.config, overrides=overrides)
         zenoh = settings_from_args(args, config.zenoh)
     except (ConfigError, ZenohConfigError, ValueError) as exc:
-        raise ConfigExit(str(exc)) from None
+        raise ServiceConfigError(str(exc)) from None
     return _replace_zenoh(config, zenoh)
 
 
@@ -81,14 +85,16 @@ def run(args: argparse.Namespace) -> int:
         runner = Runner(config, publisher, log_path=args.log, speed=args.speed,
                         save_state=not args.no_state)  # fmt: skip
     except (CellParameterError, ModelFileError, SignalMapError, SourceError) as exc:
-        raise ConfigExit(str(exc)) from None
+        raise ServiceConfigError(str(exc)) from None
     announce(config, runner, args)
-    previous = {s: signal.signal(s, lambda *_: runner.stop()) for s in (signal.SIGTERM, signal.SIGINT)}
+    previous = {
+        s: signal.signal(s, lambda *_: runner.stop()) for s in (signal.SIGTERM, signal.SIGINT)
+    }
     try:
         try:
             publisher.open()
         except ZenohConfigError as exc:
-            raise ConfigExit(str(exc)) from None
+            raise ServiceConfigError(str(exc)) from None
         try:
             runner.run()
         except SourceError as exc:
@@ -110,8 +116,10 @@ def run(args: argparse.Namespace) -> int:
 def announce(config: ServiceConfig, runner: Runner, args: argparse.Namespace) -> None:
     """What the service starts with: where it publishes, what is missing, what was resumed."""
     say = lambda msg: print(f"packtherm run: {msg}", file=sys.stderr, flush=True)  # noqa: E731
-    source = f"log {args.log} at {args.speed:g}x" if args.log else (
-        f"{config.can.interface} {config.can.channel}"
+    source = (
+        f"log {args.log} at {args.speed:g}x"
+        if args.log
+        else (f"{config.can.interface} {config.can.channel}")
     )
     say(f"vehicle {config.vehicle_id}, {config.pack} pack, hA {config.cooling_w_per_k:g} W/K per cell, "
         f"reading {source}")  # fmt: skip
