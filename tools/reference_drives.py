@@ -284,7 +284,7 @@ def load_manifest(work_dir: str | Path = DEFAULT_WORK) -> dict[str, Any]:
 def _write_manifest(work: Path) -> dict[str, Any]:
     from importlib.metadata import PackageNotFoundError, version
 
-    from packtherm.models.reference_cell import PARAMETER_VERSION
+    from packtherm.models.reference.parameters import PARAMETER_VERSION
 
     def ver(pkg: str) -> str | None:
         try:
