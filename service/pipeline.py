@@ -146,7 +146,7 @@ class Pipeline:
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 
     def _tecm_state(self) -> TecmState | None:
-        est = self.estimator.estimate()
+        est = self.estimator.estimate
         if not est.initialised:
             return None
         current = self.history.latest()[0] / self.config.pack.parallel

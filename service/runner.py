@@ -168,12 +168,12 @@ class Runner:
             for frame in source:
                 self.decoder.feed(*frame)
                 if self._samples:
-                    self._process(self._drain(), time.time())
+                    self._process(self._drain())
                 if self._stop.is_set():
                     return
             self.sampler.flush()
             if self._samples:
-                self._process(self._drain(), time.time())
+                self._process(self._drain())
 
     # ------------------------------------------------------------------ live bus
 
@@ -205,7 +205,7 @@ class Runner:
                     samples = self._drain()
                 if not samples:
                     samples = [self._stale_sample()]
-                self._process(samples, time.time())
+                self._process(samples)
         reader.join(timeout=1.0)
 
     def _read_bus(self) -> None:
@@ -231,8 +231,9 @@ class Runner:
 
     # ------------------------------------------------------------------ ticks
 
-    def _process(self, samples: list[Sample], now_unix_s: float) -> None:
-        """Tick every sample (and the seconds a gap skipped), publish the latest."""
+    def _process(self, samples: list[Sample]) -> None:
+        """Tick every sample (and the seconds a gap skipped), publish the latest, stamped
+        with its time on the frames' clock (a log's own time in a replay)."""
         ticks: list[tuple[Sample, float]] = []
         for s in samples:
             gap = 1 if self._last_k is None else s.elapsed_s - self._last_k
@@ -252,7 +253,8 @@ class Runner:
             if self.keep_tick_times and last:
                 self.stats.tick_compute_s.append(result.compute_s)
             if last:
-                self._publish(result, now_unix_s)
+                stamp = s.time_s if math.isfinite(s.time_s) else time.time()
+                self._publish(result, stamp)
                 if self.on_tick is not None:
                     self.on_tick(result)
         self._save()
@@ -320,7 +322,7 @@ class Runner:
     def health(self) -> dict[str, Any]:
         """Counters for the health payload (what was rejected, what is stale, and why)."""
         p = self.pipeline
-        est = p.estimator.estimate()
+        est = p.estimator.estimate
         source: dict[str, Any] = {}
         if isinstance(self._source, BusSource):
             source = {"bus_episodes": self._source.episodes, "bus_reconnects": self._source.reconnects,

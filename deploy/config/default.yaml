@@ -1,11 +1,15 @@
-# packtherm onboard service configuration (default: the bundled example bus DBC on vcan0).
+# packtherm onboard service configuration: the bundled example bus (160S20P, 20 Ah LFP
+# cells, insulated pack) on the bundled DBC, reading vcan0. Paths are relative to this file.
+# Every scalar key can also be set as PACKTHERM_<SECTION>_<KEY> (e.g. PACKTHERM_STATE_DIR);
+# command-line flags win over the environment, the environment over this file.
 vehicle_id: bus-001
 can:
   interface: socketcan        # any python-can interface name
   channel: vcan0
   dbc: ../can/packtherm.dbc   # path relative to this config file
+  # any further key is passed to python-can's Bus (bitrate, fd, ...)
 sampler:
-  stale_after_s: 2.0
+  stale_after_s: 2.0          # an input older than this is stale (left out, not reused)
 signals:                      # model input (drive-log column name) -> DBC signal
   # value used = decoded physical value * scale + offset; sample: latest (default) or mean
   speed_kmh:       {message: VCU_Drive, signal: VehicleSpeed, scale: 1.0, offset: 0.0, min: 0, max: 150, sample: latest}
@@ -15,3 +19,35 @@ signals:                      # model input (drive-log column name) -> DBC signa
   soc_pct:         {message: BMS_SOC, signal: SOC, scale: 1.0, offset: 0.0, min: 0, max: 100, sample: latest}
   temp_c:          {message: BMS_CellTemp, signal: CellTempMean, scale: 1.0, offset: 0.0, min: -40, max: 100, sample: latest}
   ambient_c:       {message: CCU_Ambient, signal: AmbientAirTemp, scale: 1.0, offset: 0.0, min: -40, max: 80, sample: latest}
+pack:
+  layout: 160S20P             # series x parallel cells
+  cooling_w_per_k: 0.0        # hA per cell towards ambient/coolant (0: insulated)
+# cell: ../cells/lfp-20ah.yaml          # default: the bundled cell
+# model: ../models/narx-city-bus.npz    # default: the bundled forecaster
+sensor:
+  step_k: 0.5                 # resolution of the CAN temperature (the DBC's CellTempMean)
+  lag_s: 0.0                  # first-order lag of the sensor behind the cells (0: none)
+  noise_k: 0.02               # noise before the quantisation
+  offset_k: 0.0               # known offset of the sensor
+estimator: {}                 # further estimator settings (docs/estimator.md)
+inputs: {}                    # constants for inputs the vehicle does not send, e.g. ambient_c: 25.0
+forecast:
+  scenarios: [heat-average, recent]   # recent, hold, aggressive, heat-average
+  horizon_s: 120
+  advice_scenario: heat-average       # the forecast the pre-cooling advice follows
+precool:
+  limit_c: 35.0               # top of the paper's optimal 15-35 degC band
+  hysteresis_k: 0.5           # switch off only once the peak is this far below the limit
+  min_on_s: 60.0
+  min_off_s: 30.0
+state:
+  dir: ""                     # "": $STATE_DIRECTORY (systemd), else ~/.local/state/packtherm
+  save_every_s: 10.0
+  max_age_s: 900.0            # an older state file is not resumed
+health:
+  every_s: 5.0
+zenoh:
+  mode: peer
+  connect: []                 # e.g. [tcp/192.168.1.10:7447], the depot router
+  listen: [tcp/127.0.0.1:7447]
+  config: null                # a zenoh JSON5 file (TLS, access control)
