@@ -12,6 +12,7 @@ away must not stop the vehicle's loop. A peer that restarts reconnects by itself
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 from collections.abc import Iterable
@@ -83,11 +84,9 @@ class ZenohPublisher:
 
     def close(self) -> None:
         for obj in (self._token, *self._publishers.values()):
-            try:
-                if obj is not None:
+            if obj is not None:
+                with contextlib.suppress(Exception):  # already gone with a closed session
                     obj.undeclare()
-            except Exception:  # already undeclared with a closed session
-                pass
         self._publishers.clear()
         self._token = None
         if self._session is not None:

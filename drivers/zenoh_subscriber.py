@@ -8,6 +8,7 @@ one that is not JSON is counted, not raised.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import queue
 from dataclasses import dataclass
@@ -75,10 +76,8 @@ class ZenohSubscriber:
 
     def close(self) -> None:
         if self._sub is not None:
-            try:
+            with contextlib.suppress(Exception):  # already gone with a closed session
                 self._sub.undeclare()
-            except Exception:  # already gone with a closed session
-                pass
             self._sub = None
         if self._session is not None:
             self._session.close()
