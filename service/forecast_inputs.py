@@ -24,7 +24,8 @@ DEFAULT_CELL = "cells/lfp-20ah.yaml"
 DEFAULT_MODEL = "models/narx-city-bus.npz"
 
 
-def add_drive_options(p: argparse.ArgumentParser, splits_help: str) -> None:
+def add_drive_options(p: argparse.ArgumentParser, splits_help: str | None = None) -> None:
+    """DRIVE.csv, --manifest, --pack, --cooling, --cell, and --split if `splits_help`."""
     p.add_argument(
         "drives", nargs="*", metavar="DRIVE.csv", help="drive logs (1 Hz, DESIGN.md format)"
     )
@@ -33,7 +34,8 @@ def add_drive_options(p: argparse.ArgumentParser, splits_help: str) -> None:
         metavar="FILE",
         help="reference-drive manifest.json (drives, splits, packs, cooling)",
     )
-    p.add_argument("--split", nargs="+", metavar="SPLIT", help=splits_help)
+    if splits_help:
+        p.add_argument("--split", nargs="+", metavar="SPLIT", help=splits_help)
     p.add_argument(
         "--pack", default="160S20P", help="pack layout of the DRIVE.csv logs (default 160S20P)"
     )

@@ -50,7 +50,7 @@ DEFAULT_PRESET = "heat"
 
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("train", help="train a NARX temperature forecaster on drive logs")
-    fi.add_drive_options(p, "unused (train reads the manifest's train and val drives)")
+    fi.add_drive_options(p)  # train reads the manifest's train and val drives, never its test
     p.add_argument("--out", required=True, metavar="MODEL.npz", help="model file to write")
     p.add_argument(
         "--preset", default=DEFAULT_PRESET, help=f"{' | '.join(PRESETS)} (default {DEFAULT_PRESET})"
