@@ -6,9 +6,10 @@ Two clocks:
   ticks on the monotonic clock (no drift: tick k is due at start + k s), closes the
   sampler's window up to the frames' clock minus a small latency margin, and runs the
   pipeline. A silent bus still ticks (every input stale: the estimator predicts).
-- a log (`--log FILE --speed X`): log time; frames are replayed X times faster than they
-  were recorded (0: as fast as possible) and each sampler window is a tick; the run ends
-  at the end of the log.
+- the frames' own clock: a log (`--log FILE --speed X`, replayed X times faster than it
+  was recorded, 0 as fast as possible) or a bus that carries a replay with its recorded
+  timestamps (the demo); each sampler window is a tick, and the run ends with the frames
+  (the end of the log, or a replay that went quiet).
 
 A gap of seconds without any sample (a silent bus in a log) is ticked through second by
 second without forecasts, so the estimator's state and the input history stay on the
@@ -80,6 +81,7 @@ class Runner:
         *,
         log_path: str | Path | None = None,
         speed: float = 1.0,
+        frame_source: Any = None,
         notifier: Notifier | None = None,
         on_tick: Callable[[TickResult], None] | None = None,
         bus_factory: Callable[..., Any] | None = None,
@@ -90,6 +92,7 @@ class Runner:
         self.sink = sink
         self.log_path = Path(log_path) if log_path is not None else None
         self.speed = speed
+        self.frame_source = frame_source  # a CanSource ticked on its frames' clock
         self.notifier = notifier or Notifier()
         self.on_tick = on_tick
         self.bus_factory = bus_factory
@@ -121,8 +124,12 @@ class Runner:
     def stop(self) -> None:
         """Ask the loop to finish its tick and return (thread- and signal-safe)."""
         self._stop.set()
-        if self._source is not None and self.log_path is not None:
+        if self._source is not None and self._frames_clock:
             self._source.close()
+
+    @property
+    def _frames_clock(self) -> bool:
+        return self.log_path is not None or self.frame_source is not None
 
     @property
     def state_path(self) -> Path:
@@ -151,8 +158,8 @@ class Runner:
     def run(self) -> int:
         """The loop (module docstring); returns the exit status (0)."""
         try:
-            if self.log_path is not None:
-                self._run_log()
+            if self._frames_clock:
+                self._run_frames()
             else:
                 self._run_live()
         finally:
@@ -162,8 +169,11 @@ class Runner:
 
     # ------------------------------------------------------------------ log time
 
-    def _run_log(self) -> None:
-        self._source = LogSource(self.log_path, speed=None if self.speed == 0 else self.speed)
+    def _run_frames(self) -> None:
+        if self.frame_source is not None:
+            self._source = self.frame_source
+        else:
+            self._source = LogSource(self.log_path, speed=None if self.speed == 0 else self.speed)
         with self._source as source:
             for frame in source:
                 self.decoder.feed(*frame)
