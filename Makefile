@@ -22,7 +22,7 @@ $(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
 	touch $@
 
 demo: $(VENV)/.installed-base
-	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" bash tools/demo.sh
+	$(VENV)/bin/packtherm demo
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q

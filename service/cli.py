@@ -15,7 +15,7 @@ from .errors import EX_CONFIG, EX_USAGE_ERROR, ServiceConfigError, UserError
 # Subcommand modules under packtherm.service.commands, each with register(subparsers).
 COMMANDS = (
     "cell", "styles", "simulate", "decode", "replay", "reference", "identify", "validate",
-    "estimate", "train", "evaluate", "run", "listen", "demo",
+    "estimate", "train", "evaluate", "run", "listen", "router", "demo",
 )  # fmt: skip
 
 
