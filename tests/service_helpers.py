@@ -1,0 +1,97 @@
+"""Helpers for the onboard service's tests: short CAN logs cut from the bundled one, free
+loopback ports, payload schema checks, and a plain eclipse-zenoh subscriber process."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import can
+import jsonschema
+
+from packtherm.deploy import bundled
+
+REPO = Path(__file__).resolve().parents[1]
+BUNDLED_LOG = bundled("logs/bus-route-aggressive-25c.log.gz")
+SCHEMAS = {
+    p.name.split(".")[0]: json.loads(p.read_text())
+    for p in (REPO / "docs" / "schemas").glob("*.json")
+}
+CELL_TEMP_ID = 929  # BMS_CellTemp in the bundled DBC
+
+
+def cut_log(
+    out: Path,
+    start_s: float = 0.0,
+    end_s: float = 1e9,
+    drop: Callable[[float, can.Message], bool] | None = None,
+) -> Path:
+    """The bundled log's frames in [start_s, end_s) of its own time, minus `drop`ped ones."""
+    frames = list(can.LogReader(str(BUNDLED_LOG)))
+    t0 = frames[0].timestamp
+    kept = [
+        m for m in frames
+        if start_s <= m.timestamp - t0 < end_s and not (drop and drop(m.timestamp - t0, m))
+    ]  # fmt: skip
+    with can.Logger(str(out)) as logger:
+        for m in kept:
+            logger.on_message_received(m)
+    return out
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def check_payload(kind: str, payload: dict[str, Any]) -> None:
+    """Raise if the payload does not follow docs/schemas/<kind>.schema.json."""
+    jsonschema.validate(payload, SCHEMAS[kind])
+
+
+SUBSCRIBER = r"""
+import json, sys, time, zenoh
+from zenoh.ext import HistoryConfig, RecoveryConfig, declare_advanced_subscriber
+endpoint, key, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+conf = zenoh.Config()
+conf.insert_json5("mode", '"peer"')
+conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
+conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
+conf.insert_json5("scouting/multicast/enabled", "false")
+t0 = time.monotonic()
+def on_sample(s):
+    print(json.dumps({"key": str(s.key_expr), "t": round(time.monotonic() - t0, 3),
+                      "encoding": str(s.encoding), "payload": s.payload.to_string()}), flush=True)
+with zenoh.open(conf) as session:
+    sub = declare_advanced_subscriber(session, key, on_sample,
+        history=HistoryConfig(detect_late_publishers=True, max_samples=1),
+        recovery=RecoveryConfig(heartbeat=True), subscriber_detection=True)
+    print(json.dumps({"ready": round(time.monotonic() - t0, 3)}), flush=True)
+    time.sleep(seconds)
+"""
+
+
+def start_subscriber(endpoint: str, key: str, seconds: float) -> subprocess.Popen:
+    """A separate process subscribing with plain eclipse-zenoh; JSON lines on stdout."""
+    return subprocess.Popen(
+        [sys.executable, "-c", SUBSCRIBER, endpoint, key, str(seconds)],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def read_subscriber(proc: subprocess.Popen, timeout: float = 60.0) -> tuple[float, list[dict]]:
+    """(when it was ready, the samples it printed), after it exits."""
+    out, err = proc.communicate(timeout=timeout)
+    lines = [json.loads(line) for line in out.splitlines() if line.startswith("{")]
+    ready = next((d["ready"] for d in lines if "ready" in d), float("nan"))
+    samples = [d for d in lines if "payload" in d]
+    assert proc.returncode == 0, err
+    return ready, samples
