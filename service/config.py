@@ -269,7 +269,7 @@ def _estimator(sensor: Fields, extra: Fields) -> dict[str, Any]:
     try:
         EstimatorConfig.from_dict(settings)
     except (EstimatorConfigError, TypeError) as exc:
-        raise extra.fail("", str(exc)) from None
+        raise ConfigError(f"{extra.origin}: {extra.path}: {exc}") from None
     return settings
 
 
