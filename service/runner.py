@@ -211,7 +211,8 @@ class Runner:
                     skip = int(late)  # catch up: the skipped seconds are ticked, not published
                     k += skip
                 with self._lock:
-                    self.sampler.advance(time.time() - LATENCY_MARGIN_S)
+                    if self.decoder.frames_seen:  # windows start at the first frame
+                        self.sampler.advance(time.time() - LATENCY_MARGIN_S)
                     samples = self._drain()
                 if not samples:
                     samples = [self._stale_sample()]
@@ -228,11 +229,7 @@ class Runner:
 
     def _stale_sample(self) -> Sample:
         """A tick with no valid input (nothing came from the bus this second)."""
-        n = len(INPUTS)
-        k = (self._last_k or 0) + 1
-        return Sample(
-            math.nan, k, np.full(n, math.nan), np.full(n, math.inf), np.zeros(n, bool), math.nan
-        )
+        return self._stale_at(-1)
 
     def _drain(self) -> list[Sample]:
         out = list(self._samples)
@@ -246,7 +243,11 @@ class Runner:
         with its time on the frames' clock (a log's own time in a replay)."""
         ticks: list[tuple[Sample, float]] = []
         for s in samples:
-            gap = 1 if self._last_k is None else s.elapsed_s - self._last_k
+            # on the frames' clock a silent stretch comes as one sample after a gap; on
+            # the wall clock the loop itself ticked through it
+            gap = 1
+            if self._last_k is not None and self._frames_clock and s.elapsed_s >= 0:
+                gap = s.elapsed_s - self._last_k
             if gap > MAX_TICKED_GAP_S:
                 ticks.append((s, float(gap)))
             else:
@@ -254,7 +255,8 @@ class Runner:
                     ticks.append((self._stale_at(self._last_k + j), 1.0))
                     self.stats.gap_ticks += 1
                 ticks.append((s, 1.0))
-            self._last_k = s.elapsed_s
+            if s.elapsed_s >= 0:  # a synthesised stale tick is not on the frames' grid
+                self._last_k = s.elapsed_s
             self._valid = dict(zip(INPUTS, s.valid.tolist(), strict=True))
         for n, (s, dt) in enumerate(ticks):
             last = n == len(ticks) - 1
