@@ -26,22 +26,32 @@ def package_version() -> str:
         return "0+unknown"
 
 
-def build_parser() -> argparse.ArgumentParser:
+ALIASES = {"drivers": "styles"}  # former names, kept for one release
+
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The parser with every subcommand, or with `only` that one (each command's module
+    is imported to register it: the service should not load what plotting needs)."""
     parser = argparse.ArgumentParser(
         prog="packtherm",
-        description="Battery-thermal tools for electric vehicles: CAN decoding, the thermal "
-        "equivalent circuit model (TECM), drive simulation, cell identification from HPPC "
-        "tests, validation and driving-style analysis.",
+        description="Onboard battery-thermal service for electric vehicles: CAN in, the "
+        "Kalman-corrected thermal equivalent circuit model (TECM), a closed-loop NARX "
+        "forecast two minutes ahead, pre-cooling advice over Zenoh; offline, drive "
+        "simulation, cell identification from HPPC tests, validation, forecaster training "
+        "and evaluation, and driving-style analysis.",
     )
     parser.add_argument("--version", action="version", version=f"packtherm {package_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name in COMMANDS:
+    for name in COMMANDS if only is None else (only,):
         importlib.import_module(f"packtherm.service.commands.{name}").register(sub)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    parser = build_parser()
+    argv = list(sys.argv[1:] if argv is None else argv)
+    first = argv[0] if argv else None
+    only = ALIASES.get(first, first) if first in COMMANDS or first in ALIASES else None
+    parser = build_parser(only)
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
         parser.print_help()

@@ -12,6 +12,8 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
+import numpy as np
+
 from packtherm.models.estimation import Estimate
 from packtherm.models.forecast import Forecast
 from packtherm.models.forecast.precool import Advice
@@ -74,7 +76,7 @@ def forecast_payload(
             {
                 "scenario": scenario,
                 "model": f.model,
-                "temps_c": [round(float(t), 4) for t in f.temps_c],
+                "temps_c": np.round(f.temps_c, 4).tolist(),
                 "peak_c": round(f.peak_c, 4),
                 "peak_in_s": f.peak_in_s,
             }

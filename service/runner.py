@@ -68,7 +68,8 @@ class RunStats:
     saves: int = 0
     save_failures: int = 0
     resumed: str = ""
-    tick_compute_s: list[float] = field(default_factory=list)
+    tick_compute_s: list[float] = field(default_factory=list)  # pipeline only
+    tick_total_s: list[float] = field(default_factory=list)  # pipeline, payloads, publishing
 
 
 class Runner:
@@ -111,11 +112,12 @@ class Runner:
         self.db = load_dbc(config.can.dbc_path)
         check_against_dbc(config.can.signals, self.db, config.source, config.can.dbc_path.name)
         self._samples: list[Sample] = []
-        self.sampler = Sampler(config.can.signals, config.can.stale_after_s, self._samples.append)
+        self.sampler = Sampler(config.can.signals, config.can.stale_after_s, self._on_sample)
         self.decoder = Decoder(
             self.db, config.can.signals, self.sampler.add, on_timeline_reset=self.sampler.shift
         )
         self._lock = threading.Lock()
+        self._tick_on_sample = False
         self._last_k: int | None = None
         self._valid: dict[str, bool] = {}  # the latest sample's valid flags
 
@@ -174,16 +176,17 @@ class Runner:
             self._source = self.frame_source
         else:
             self._source = LogSource(self.log_path, speed=None if self.speed == 0 else self.speed)
+        self._tick_on_sample = True  # each closed window is a tick, inside the decoder's loop
         with self._source as source:
-            for frame in source:
-                self.decoder.feed(*frame)
-                if self._samples:
-                    self._process(self._drain())
-                if self._stop.is_set():
-                    return
-            self.sampler.flush()
-            if self._samples:
-                self._process(self._drain())
+            self.decoder.run(source)  # ends with the frames, or when stop() closes the source
+            if not self._stop.is_set():
+                self.sampler.flush()
+
+    def _on_sample(self, sample: Sample) -> None:
+        if self._tick_on_sample:
+            self._process([sample])
+        else:
+            self._samples.append(sample)
 
     # ------------------------------------------------------------------ live bus
 
@@ -260,6 +263,7 @@ class Runner:
             self._valid = dict(zip(INPUTS, s.valid.tolist(), strict=True))
         for n, (s, dt) in enumerate(ticks):
             last = n == len(ticks) - 1
+            t0 = time.perf_counter()
             result = self.pipeline.tick(s, dt, forecast=last)
             self.stats.ticks += 1
             if self.keep_tick_times and last:
@@ -267,6 +271,8 @@ class Runner:
             if last:
                 stamp = s.time_s if math.isfinite(s.time_s) else time.time()
                 self._publish(result, stamp)
+                if self.keep_tick_times:
+                    self.stats.tick_total_s.append(time.perf_counter() - t0)
                 if self.on_tick is not None:
                     self.on_tick(result)
         self._save()

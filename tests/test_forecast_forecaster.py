@@ -86,7 +86,7 @@ def test_narx_heat_average_holds_the_models_own_recent_heat(setup):
     expect = integrate_heat(drive.temp_c[n0], np.full(120, heat), np.full(120, drive.raw[n0, I_AMBIENT]),
                             drive.cooling_w_per_k, cell.thermal_mass_j_per_k)  # fmt: skip
     np.testing.assert_allclose(f.temps_c, expect, atol=1e-12)
-    assert f.model == "narx-heat" and f.members == 2  # replays ending now and 80 s ago
+    assert f.model == "narx-heat" and f.members == 1  # the mean heat only: no replays built
     for sc in ("recent", "hold", "aggressive"):
         g = fc.forecast(h, drive.temp_c[n0], sc)
         assert g.scenario == sc and g.temps_c.shape == (120,) and np.all(np.isfinite(g.temps_c))

@@ -104,6 +104,11 @@ class Forecaster:
         self._tecm = (
             baselines.TecmForward(cell, pack, cooling_w_per_k) if model == "tecm-forward" else None
         )
+        # a heat-form NARX and TECM-forward hold heat-average's mean heat: no replays needed
+        heat_only = model == "tecm-forward" or (
+            isinstance(model, NarxModel) and model.spec.form == "heat"
+        )
+        self._replays = not heat_only
 
     @property
     def name(self) -> str:
@@ -112,12 +117,15 @@ class Forecaster:
             return self.label
         return self.model.name if isinstance(self.model, NarxModel) else self.model
 
-    def history_needed(self, horizon_s: int = 120) -> int:
+    def history_needed(self, horizon_s: int = 120, scenario: str | None = None) -> int:
         """Ticks of history a forecast reads (an `InputHistory` should hold at least this)."""
         lag = 0
         if isinstance(self.model, NarxModel):
             lag = max(self.model.spec.max_input_delay, self.model.spec.max_feedback_delay)
-        return max(self.settings.history_needed(horizon_s), self.trend_window_s + 1) + lag + 1
+        need = self.settings.history_needed(horizon_s, scenario)
+        if scenario is None or self.model == "trend":
+            need = max(need, self.trend_window_s + 1)
+        return need + lag + 1
 
     def forecast(
         self,
@@ -140,7 +148,9 @@ class Forecaster:
         if len(history) == 0:
             raise ForecastError("no input history yet")
         temp_now_c = float(temp_now_c)
-        block = history.window(self.history_needed(horizon_s), fill=self._defaults(temp_now_c))
+        block = history.window(
+            self.history_needed(horizon_s, scenario), fill=self._defaults(temp_now_c)
+        )
         block[-1, I_TEMP] = temp_now_c
         raw, temps = block[:, : len(CHANNELS)], block[:, I_TEMP]
         sc: ScenarioInputs | None = None
@@ -150,7 +160,9 @@ class Forecaster:
             out = baselines.trend(temps, temp_now_c, horizon_s, self.trend_window_s)
         else:
             try:
-                sc = build_scenario(scenario, raw, horizon_s, self.settings, style, oracle)
+                sc = build_scenario(
+                    scenario, raw, horizon_s, self.settings, style, oracle, self._replays
+                )
             except ScenarioError as exc:
                 raise ForecastError(str(exc)) from None
             if isinstance(self.model, NarxModel):
@@ -166,7 +178,7 @@ class Forecaster:
             peak_in_s=k + 1,
             compute_s=time.perf_counter() - t0,
             start_temp_c=temp_now_c,
-            members=len(sc.members) if sc is not None else 1,
+            members=max(len(sc.members), 1) if sc is not None else 1,
             aggressive_factor=sc.aggressive_factor if sc is not None else None,
         )
 
@@ -236,6 +248,8 @@ class Forecaster:
                 rows = rows[m]
         if not len(rows):
             return 0.0
+        first = max(int(rows[0]) - lag, 0)  # features of the rows read, and their lags
+        raw, temps, rows = raw[first:], temps[first:], rows - first
         feats = feature_matrix(spec.inputs, raw, self.ctx)
         fb = temps - raw[:, I_AMBIENT] if spec.feedback == "temp_rel_k" else temps
         return float(np.mean(model.predict_rows(regressors(spec, feats, fb, rows))))

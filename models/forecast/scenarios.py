@@ -71,8 +71,12 @@ class ScenarioSettings:
     aggressive_max: float = 2.0
     style_windows_s: tuple[int, ...] = (60, 600)
 
-    def history_needed(self, horizon_s: int) -> int:
-        """Ticks of history the scenarios read."""
+    def history_needed(self, horizon_s: int, scenario: str | None = None) -> int:
+        """Ticks of history the scenarios read (`scenario`: that one only)."""
+        if scenario in ("recent", "hold", "oracle"):
+            return horizon_s
+        if scenario == "heat-average":
+            return max(self.heat_window_s, horizon_s)
         return max(self.heat_window_s, horizon_s, *self.style_windows_s)
 
 
@@ -94,11 +98,14 @@ def build_scenario(
     settings: ScenarioSettings = ScenarioSettings(),
     style: StyleState | None = None,
     oracle: NDArray[np.float64] | None = None,
+    replays: bool = True,
 ) -> ScenarioInputs:
     """The future of scenario `name` after a raw history block (n, len(CHANNELS)), oldest first.
 
     `style` is the live style tracker's snapshot (for `aggressive`; without it the same
     window statistics are taken from the history); `oracle` the true future raw block.
+    `replays=False` leaves out heat-average's replayed members (shape (0, H, ...)), for a
+    forecaster that only holds the window's mean heat.
     """
     raw = np.asarray(raw, dtype=float)
     if raw.ndim != 2 or raw.shape[1] != len(CHANNELS) or not len(raw):
@@ -113,8 +120,10 @@ def build_scenario(
         return ScenarioInputs(name, scale_load(replay(raw, h, 0), raw, k)[None], None, k)
     if name == "heat-average":
         w = settings.heat_window_s
-        ends = replay_ends(w, h, settings.replay_stride_s)
-        members = np.stack([replay(raw, h, e) for e in ends])
+        ends = replay_ends(w, h, settings.replay_stride_s) if replays else []
+        members = (
+            np.stack([replay(raw, h, e) for e in ends]) if ends else np.empty((0, h, raw.shape[1]))
+        )
         mask = same_mode_mask(raw[-w:], settings) if settings.heat_same_mode else None
         return ScenarioInputs(name, members, w, heat_mask=mask)
     if name == "oracle":
