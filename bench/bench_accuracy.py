@@ -1,4 +1,4 @@
-"""TECM accuracy against the independent physics cell (issue 4's "against physics" check).
+"""TECM accuracy against the independent physics cell (the "against physics" check).
 
     python bench/bench_accuracy.py [--work DIR] [--ocv-test] [--install-cell]
 

@@ -1,4 +1,4 @@
-"""Kalman-corrected TECM against physics truth on the reference drives (issue 12).
+"""Kalman-corrected TECM against physics truth on the reference drives.
 
     python bench/bench_estimator.py [--drives DIR] [--split test] [--out FILE] [--offcentre]
 
@@ -63,7 +63,7 @@ TARGETS = {
     "soc_bms_1pct_s": 60.0,
     "cost_median_us": 200.0,
 }
-HIGH_LOAD_PACK = "160S5P"  # the issue's "high-load" pack (cells to ~4.7C)
+HIGH_LOAD_PACK = "160S5P"  # the high-load pack (cells to ~4.7C)
 
 
 def load_records(drives_dir: Path, splits: list[str]) -> list[dict[str, Any]]:

@@ -1,4 +1,4 @@
-"""NARX forecaster benchmark: issue 13's targets on the held-out reference drives.
+"""NARX forecaster benchmark: the forecast targets on the held-out reference drives.
 
     python bench/bench_forecast.py [--manifest out/reference-drives/manifest.json]
                                    [--model deploy/models/narx-city-bus.npz] [--update-card]

@@ -228,7 +228,7 @@ def test_against_physics_reference(tmp_path):
     got = json.loads((tmp_path / "v" / "report.json").read_text())["overall"]
     default = json.loads((tmp_path / "d" / "report.json").read_text())["overall"]
     # measured: MAE 2.3 mV, RMSE 2.8 mV (the literature set: 14 mV MAE). One temperature
-    # gives no temperature dependence, and this drive warms the cell by 2.4 K; the issue's
+    # gives no temperature dependence, and this drive warms the cell by 2.4 K; the
     # targets are checked with four temperatures in test_accuracy_physics.py
     assert got["voltage_mae_v"] < 3e-3 and got["voltage_rmse_v"] < 4e-3
     assert got["voltage_mae_v"] < 0.5 * default["voltage_mae_v"]

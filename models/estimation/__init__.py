@@ -1,4 +1,4 @@
-"""Kalman-corrected TECM (issue 12): the temperature and SOC estimate of the 1 Hz loop.
+"""Kalman-corrected TECM: the temperature and SOC estimate of the 1 Hz loop.
 
 `Estimator(tecm, EstimatorConfig(...)).step(dt_s, current_a, current_rms_a, voltage_v,
 temp_sensor_c, soc_bms_pct, ambient_c) -> Estimate`, pack-level inputs, NaN for a stale

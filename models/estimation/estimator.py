@@ -1,4 +1,4 @@
-"""Kalman-corrected TECM: the 1 Hz loop's temperature and SOC estimate (issue 12).
+"""Kalman-corrected TECM: the 1 Hz loop's temperature and SOC estimate.
 
 An unscented Kalman filter whose process model is one `Tecm.step` of all sigma points at
 once (`Tecm.step_many`) with the tick's end and RMS current; its state is the cell's

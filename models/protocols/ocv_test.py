@@ -1,4 +1,4 @@
-"""The low-rate pseudo-OCV test, as a current schedule (issue 4's "low-rate pseudo-OCV test").
+"""The low-rate pseudo-OCV test, as a current schedule.
 
 From a rested full charge: a short rest, a constant-current discharge at `c_rate` (C/20 by
 default) down to `soc_min`, a rest, and a charge at the same rate back to full. At such a
