@@ -71,7 +71,7 @@ def test_dbc_is_what_a_bus_carries():
 
 def test_default_config_points_at_real_dbc_signals():
     cfg = yaml.safe_load(CONFIG.read_text())
-    assert set(cfg) == {"vehicle_id", "can", "sampler", "signals"}
+    assert {"vehicle_id", "can", "sampler", "signals"} <= set(cfg)  # + the service's sections
     db = cantools.database.load_file(str((CONFIG.parent / cfg["can"]["dbc"]).resolve()))
     assert set(cfg["signals"]) == {
         "speed_kmh", "accel_pedal_pct", "current_a", "voltage_v", "soc_pct", "temp_c", "ambient_c",

@@ -148,12 +148,17 @@ def test_watchdog_ready_then_one_per_tick_and_silent_while_the_loop_stalls(tmp_p
                     notifier=Notifier(str(path)), save_state=False)  # fmt: skip
     thread = threading.Thread(target=runner.run)
     thread.start()
-    while thread.is_alive() or len(got) < 5:
+    while thread.is_alive():
         try:
             got.append((time.monotonic(), sock.recv(100)))
         except TimeoutError:
-            if not thread.is_alive():
-                break
+            pass
+    thread.join()
+    while True:  # what arrived while the loop finished
+        try:
+            got.append((time.monotonic(), sock.recv(100)))
+        except TimeoutError:
+            break
     sock.close()
     messages = [m for _, m in got]
     assert messages[0].startswith(b"READY=1") and messages.count(b"READY=1") == 0
