@@ -42,7 +42,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="decode a CAN log or live bus into 1 Hz drive-log samples and print counters",
         description=__doc__.split("\n\n")[1],
     )
-    p.add_argument("log", nargs="?", help="CAN log file (candump .log, .asc, .blf, ...)")
+    p.add_argument(
+        "log",
+        nargs="?",
+        help="CAN log file (candump .log, .asc, .blf, ...; .mf4 needs packtherm[mf4])",
+    )
     p.add_argument("--config", required=True, help="service config YAML (can + signals)")
     p.add_argument("--out", help="write the 1 Hz samples here (drive-log CSV)")
     p.add_argument("--interface", help="read a live bus with this python-can interface")
@@ -112,7 +116,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _open_source(args: argparse.Namespace, config: CanConfig, decoder: Decoder) -> CanSource:
     if args.log:
-        return LogSource(args.log)
+        return LogSource(args.log, warn_unreadable=False)  # the summary says it
     interface = args.interface or config.interface
     channel = args.channel or config.channel
     options = config.bus_options if interface == config.interface else {}
@@ -156,6 +160,7 @@ def counters(
     }
     if isinstance(source, LogSource):
         report["unreadable_log_entries"] = source.unreadable
+        report["first_unreadable_log_entry"] = source.first_unreadable
     if isinstance(source, BusSource):
         report["bus_episodes"] = source.episodes
         report["bus_reconnects"] = source.reconnects
@@ -174,7 +179,12 @@ def print_report(report: dict[str, Any], out: str | None) -> None:
         w("values out of range: " + ", ".join(f"{k} {v}" for k, v in bad.items()) + "\n")
     for key in ("timeline_resets", "unreadable_log_entries", "bus_episodes", "bus_reconnects"):
         if report.get(key):
-            w(f"{key.replace('_', ' ')}: {report[key]}\n")
+            first = report.get("first_unreadable_log_entry") if key.startswith("unread") else None
+            w(
+                f"{key.replace('_', ' ')}: {report[key]}"
+                + (f" (first {first})" if first else "")
+                + "\n"
+            )
     n = report["samples"]
     w(f"1 Hz samples: {n}" + (f" -> {Path(out)}" if out else "") + "\n")
     if n:

@@ -27,7 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="put a CAN log onto a bus at its recorded pace (like canplayer)",
         description=__doc__.split("\n\n")[1],
     )
-    p.add_argument("log", help="CAN log file (candump .log, .asc, .blf, ...)")
+    p.add_argument(
+        "log", help="CAN log file (candump .log, .asc, .blf, ...; .mf4 needs packtherm[mf4])"
+    )
     p.add_argument("--interface", required=True, help="python-can interface (socketcan, ...)")
     p.add_argument("--channel", required=True, help="bus channel (vcan0, can0, ...)")
     p.add_argument("--speed", type=float, default=1.0, help="playback speed factor (default 1)")
@@ -40,7 +42,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.speed > 0:
         raise UserError(f"--speed must be > 0, got {args.speed!r}")
     try:
-        source = LogSource(args.log, speed=None if args.fast else args.speed, repeat=args.loop)
+        source = LogSource(
+            args.log,
+            speed=None if args.fast else args.speed,
+            repeat=args.loop,
+            warn_unreadable=False,  # said below
+        )
     except SourceError as exc:
         raise UserError(str(exc)) from None
     try:
@@ -53,11 +60,17 @@ def run(args: argparse.Namespace) -> int:
             replay(source, bus, stats)
     except KeyboardInterrupt:
         pass
+    except SourceError as exc:  # --loop: the file went away or changed between passes
+        raise UserError(str(exc)) from None
     print(
         f"replayed {stats.sent} frames onto {args.interface} {args.channel}"
         + (f", {stats.refused} refused by the bus" if stats.refused else "")
         + (f", {stats.error_frames} error frames not sent" if stats.error_frames else "")
-        + (f", {source.unreadable} unreadable log entries" if source.unreadable else "")
+        + (
+            f", {source.unreadable} unreadable log entries (first {source.first_unreadable})"
+            if source.unreadable
+            else ""
+        )
     )
     return 0 if stats.sent else 1
 
