@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 
@@ -66,8 +67,8 @@ def _check(args: argparse.Namespace) -> None:
         raise UserError(f"--soc must be between 0 and 1, got {args.soc:g}")
     if not -40.0 <= args.ambient <= 60.0:
         raise UserError(f"--ambient must be between -40 and 60 degC, got {args.ambient:g}")
-    if args.cooling < 0:
-        raise UserError(f"--cooling must be >= 0 W/K, got {args.cooling:g}")
+    if not (math.isfinite(args.cooling) and args.cooling >= 0):
+        raise UserError(f"--cooling must be a finite number >= 0 W/K, got {args.cooling:g}")
     if args.charging < 0:
         raise UserError(f"--charging must be >= 0 s, got {args.charging:g}")
     if args.charging > 0 and args.cycle != "bus-route":

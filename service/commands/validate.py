@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -44,9 +45,12 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     try:
         pack = PackLayout.parse(args.pack)
-        tecm = Tecm(load_cell_parameters(args.cell or bundled(DEFAULT_CELL)), pack, args.cooling)
     except ValueError as exc:
-        raise UserError(f"--pack/--cooling: {exc}") from None
+        raise UserError(f"--pack: {exc}") from None
+    if not (math.isfinite(args.cooling) and args.cooling >= 0):
+        raise UserError(f"--cooling: must be a finite number >= 0 W/K, got {args.cooling:g}")
+    # a bad cell file is a CellParameterError that names the file and the field
+    tecm = Tecm(load_cell_parameters(args.cell or bundled(DEFAULT_CELL)), pack, args.cooling)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     files, v_err, t_err = [], [], []
