@@ -31,6 +31,10 @@ DRIVE_COLUMNS = (
     "ambient_c",
 )
 
+# Optional text columns a drive log may carry after DRIVE_COLUMNS (`packtherm simulate`
+# writes each second's route district: A, B, C, or empty on the NEDC).
+DRIVE_TEXT_COLUMNS = ("district",)
+
 Table = dict[str, NDArray[np.float64]]
 
 
@@ -79,9 +83,12 @@ def read_table(
     check_time: bool = True,
     text_columns: Iterable[str] = (),
 ) -> Table:
-    """Read a CSV with a header row into float arrays (all columns, required ones checked).
+    """Read a CSV with a header row into arrays (required columns checked).
 
-    `text_columns` (e.g. a district label) are kept as arrays of stripped strings.
+    Required and `optional_empty` columns are numbers (errors name file, row and column);
+    `text_columns` (e.g. a district label) are kept as arrays of stripped strings. Any other
+    column is extra data the caller does not use: numbers if every cell is one (empty
+    cells NaN), otherwise text, and never an error.
     """
     path = Path(path)
     required = list(required)
@@ -93,20 +100,27 @@ def read_table(
         raise LogFormatError(
             f"{path}: missing column(s) {', '.join(missing)} (columns: {', '.join(header)})"
         )
+    checked = set(required) | may_be_empty
+    kinds = ["text" if h in text else "number" if h in checked else "extra" for h in header]
     cols: list[list] = [[] for _ in header]
     for rowno, row in rows:
         for k, cell in enumerate(row):
-            name = header[k]
-            if name in text:
-                cols[k].append(cell.strip())
-            else:
+            kind = kinds[k]
+            if kind == "number":
+                name = header[k]
                 cols[k].append(_parse(path, rowno, name, cell, name in may_be_empty))
+            else:
+                cols[k].append(cell.strip())
     if not rows:
         raise LogFormatError(f"{path}: no data rows")
-    table = {
-        h: np.asarray(c, dtype=str if h in text else float)
-        for h, c in zip(header, cols, strict=True)
-    }
+    table = {}
+    for h, kind, c in zip(header, kinds, cols, strict=True):
+        if kind == "number":
+            table[h] = np.asarray(c, dtype=float)
+        elif kind == "text":
+            table[h] = np.asarray(c, dtype=str)
+        else:
+            table[h] = _extra_column(c)
     if check_time and "time_s" in table:
         t = table["time_s"]
         bad = np.nonzero(np.diff(t) <= 0)[0]
@@ -117,6 +131,14 @@ def read_table(
                 f"({t[bad[0] + 1]!r} after {t[bad[0]]!r})"
             )
     return table
+
+
+def _extra_column(cells: list[str]) -> NDArray:
+    """A column nobody asked for: floats if every cell is a number or empty, else text."""
+    try:
+        return np.asarray([float(c) if c else math.nan for c in cells], dtype=float)
+    except ValueError:
+        return np.asarray(cells, dtype=str)
 
 
 def _parse(path: Path, rowno: int, column: str, cell: str, may_be_empty: bool) -> float:
@@ -145,35 +167,43 @@ def write_table(
 ) -> None:
     """Write `columns` of `table` as CSV, fixed decimals per column (byte-stable output).
 
-    NaN is written as an empty cell (an input that was not available).
+    NaN is written as an empty cell (an input that was not available); a column of strings
+    is written as text (quoted where CSV needs it).
     """
     columns = list(columns)
     digits = dict(digits or {})
     n = len(next(iter(table[c] for c in columns)))
-    fmts = [f"{{:.{digits.get(c, default_digits)}f}}" for c in columns]
-    arrays = [np.asarray(table[c], dtype=float) for c in columns]
+    cells = []
+    for c in columns:
+        a = np.asarray(table[c])
+        if a.dtype.kind in "USO":
+            cells.append([_text_cell(str(x)) for x in a])
+        else:
+            fmt = f"{{:.{digits.get(c, default_digits)}f}}"
+            cells.append(["" if math.isnan(x) else fmt.format(x) for x in a.astype(float)])
     with Path(path).open("w", newline="") as f:
         f.write(",".join(columns) + "\n")
         for r in range(n):
-            f.write(
-                ",".join(
-                    "" if math.isnan(a[r]) else fmt.format(a[r])
-                    for a, fmt in zip(arrays, fmts, strict=True)
-                )
-                + "\n"
-            )
+            f.write(",".join(col[r] for col in cells) + "\n")
+
+
+def _text_cell(text: str) -> str:
+    if any(ch in text for ch in ',"\r\n'):
+        return '"' + text.replace('"', '""') + '"'
+    return text
 
 
 def read_drive_log(path: str | Path, optional_empty: Iterable[str] = ()) -> Table:
-    """A drive log (`DRIVE_COLUMNS`); all nine columns required."""
+    """A drive log (`DRIVE_COLUMNS`); all nine columns required, extra columns kept."""
     return read_table(path, DRIVE_COLUMNS, optional_empty)
 
 
 def write_drive_log(path: str | Path, table: Mapping[str, NDArray[np.float64]]) -> None:
+    """`DRIVE_COLUMNS`, then those of `DRIVE_TEXT_COLUMNS` the table has."""
     write_table(
         path,
         table,
-        DRIVE_COLUMNS,
+        [*DRIVE_COLUMNS, *(c for c in DRIVE_TEXT_COLUMNS if c in table)],
         digits={"time_s": 3, "speed_kmh": 3, "accel_mps2": 4, "accel_pedal_pct": 2,
                 "current_a": 3, "voltage_v": 3, "soc_pct": 4, "temp_c": 4, "ambient_c": 3},
     )  # fmt: skip

@@ -172,7 +172,7 @@ def _bad_inputs(tmp_path):
         ((), "drive logs (DRIVE.csv ...) or --table"),
         ((good, "--table", PAPER_TABLE), "exactly one"),
         ((plain,), "PCA: PCA of 7 variables needs at least 8 rows"),
-        ((good,), f"{good}: row 2, column district: not a number ('A')"),  # text needs --segments
+        ((good,), "needs at least 8 rows (samples), got 1"),  # an unused text column: no error
         ((good, "--segments", "district"), "needs at least 8 rows"),
         ((good, "--segments", "zone"), "missing column(s) zone (columns: time_s,"),
         ((bad_number, "--segments", "district"), f"{bad_number}: row 5, column speed_kmh: not a number"),

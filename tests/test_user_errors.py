@@ -82,8 +82,8 @@ def test_free_form_notes_live_under_the_metadata_keys(tmp_path):
     ("argv", "needle"),
     [
         (["--pack", "160x20"], "--pack: pack layout must look like '160S20P', got '160x20'"),
-        (["--cooling", "-1"], "--cooling: must be a finite number >= 0 W/K, got -1"),
-        (["--cooling", "nan"], "--cooling: must be a finite number >= 0 W/K, got nan"),
+        (["--cooling", "-1"], "--cooling: must be >= 0 W/K and finite, got -1"),
+        (["--cooling", "nan"], "--cooling: must be >= 0 W/K and finite, got nan"),
         (["--cell", "{tmp}/missing.yaml"], "missing.yaml: cannot read"),
     ],
 )

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..units import KELVIN
+from .excursions import GridExcursions
 from .tecm import Tecm
 
 VOLTAGE_TARGETS_V = {"voltage_mae_v": 2e-3, "voltage_rmse_v": 3e-3, "voltage_max_abs_v": 15e-3}
@@ -47,14 +48,21 @@ def missed_targets(metrics: Mapping[str, float]) -> list[str]:
 
 
 def compare(
-    tecm: Tecm, log: Mapping[str, NDArray[np.float64]]
+    tecm: Tecm,
+    log: Mapping[str, NDArray[np.float64]],
+    excursions: GridExcursions | None = None,
 ) -> tuple[dict[str, Any], NDArray[np.float64], NDArray[np.float64]]:
-    """Metrics of one drive log, and the model's cell voltage and temperature (degC)."""
+    """Metrics of one drive log, and the model's cell voltage and temperature (degC).
+
+    `excursions`, if given, is fed the model's trajectory (where it left the cell's grid).
+    """
     pack = tecm.pack
     start = tecm.rest_state(float(log["soc_pct"][0]) / 100.0, float(log["temp_c"][0]))
     traj = tecm.simulate(
         log["time_s"], log["current_a"] / pack.parallel, start, log["ambient_c"] + KELVIN
     )
+    if excursions is not None:
+        excursions.add_trajectory(traj)
     v_err = traj.voltage_v - log["voltage_v"] / pack.series
     t_model = traj.temp_k - KELVIN
     t_err = t_model - log["temp_c"]

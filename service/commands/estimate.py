@@ -19,6 +19,7 @@ from typing import Any
 
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log, write_table
+from packtherm.models.cell.excursions import GridExcursions
 from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.estimation import EstimatorConfig, EstimatorConfigError
@@ -32,6 +33,7 @@ from packtherm.models.estimation.replay import (
 from packtherm.models.param_file import read_yaml_mapping
 
 from ..errors import UserError
+from ..notes import warn_grid
 from ..plot_estimate import plot_estimate
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
@@ -168,6 +170,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     summary = []
+    grid = GridExcursions(cell)
     for path in args.drives:
         try:
             log = read_drive_log(path)
@@ -175,6 +178,13 @@ def run(args: argparse.Namespace) -> int:
             raise UserError(str(exc)) from None
         res = replay_drive(log, cell, pack, args.cooling, config, sensor, bms, perturb,
                            args.soc_start_error, args.seed)  # fmt: skip
+        drive_grid = GridExcursions(cell)  # where the estimate's state left the cell's grid
+        drive_grid.add_many(
+            res.table["soc_est_pct"] / 100.0,
+            res.table["temp_est_c"],
+            log["current_a"] / pack.parallel,
+        )
+        grid.merge(drive_grid)
         name = Path(path).name.removesuffix(".gz").removesuffix(".csv")
         d = out / name
         d.mkdir(parents=True, exist_ok=True)
@@ -187,6 +197,7 @@ def run(args: argparse.Namespace) -> int:
             "cooling_w_per_k": args.cooling,
             "config": config.to_dict(),
             **res.report,
+            "grid_excursions": drive_grid.to_dict(),
         }
         (d / "report.json").write_text(json.dumps(report, indent=1) + "\n")
         if not args.no_plot:
@@ -201,6 +212,9 @@ def run(args: argparse.Namespace) -> int:
             f"r_scale {res.report['end']['r_scale']:.3f}; {res.report['cost_per_tick_us']['median']:.0f} us/tick"
         )
         summary.append({"drive": str(path), "dir": name, **{k: res.report[k] for k in
-                        ("temperature_k", "soc_pct", "end", "resets", "cost_per_tick_us")}})  # fmt: skip
-    (out / "summary.json").write_text(json.dumps({"drives": summary}, indent=1) + "\n")
+                        ("temperature_k", "soc_pct", "end", "resets", "cost_per_tick_us")},
+                        "grid_excursions": drive_grid.to_dict()})  # fmt: skip
+    doc = {"drives": summary, "grid_excursions": grid.to_dict()}
+    (out / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
+    warn_grid(args.command, grid)
     return 0

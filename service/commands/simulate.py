@@ -1,8 +1,15 @@
-"""`packtherm simulate`: drive a cycle with a driver model, write drive.csv, can.log, drive.png."""
+"""`packtherm simulate`: drive a cycle with a driver model, write drive.csv, can.log, drive.png.
+
+drive.csv is a drive log with one more column, `district` (A, B or C on the bus route,
+empty on the NEDC), so `packtherm styles ... --segments district` splits it; summary.json
+holds the printed figures at full precision and where the run left the cell's parameter
+grid (also said once on stderr).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -12,12 +19,14 @@ from tqdm import tqdm
 from packtherm.deploy import bundled
 from packtherm.drivers.can_log import write_can_log
 from packtherm.drivers.csv_log import write_drive_log
+from packtherm.models.cell.excursions import GridExcursions
 from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.drive.driver import PROFILES
 from packtherm.models.drive.simulation import CYCLES, run_drive
 from packtherm.models.drive.vehicle import VehicleParameterError, load_vehicle
 from packtherm.service.errors import UserError
+from packtherm.service.notes import warn_grid
 from packtherm.service.plot_drive import plot_drive
 
 DEFAULT_VEHICLE = "vehicles/city-bus.yaml"
@@ -31,8 +40,8 @@ def register(sub: argparse._SubParsersAction) -> None:
         "simulate",
         help="simulate a drive (driver + vehicle + TECM) and write drive.csv, can.log, drive.png",
         description="Drive a cycle with a driver model, the vehicle's longitudinal dynamics and "
-        "the TECM at 1 Hz; write DIR/drive.csv (drive-log format), DIR/can.log (candump -l at the "
-        "DBC's cycle times) and DIR/drive.png.",
+        "the TECM at 1 Hz; write DIR/drive.csv (drive-log format, with each second's district), "
+        "DIR/can.log (candump -l at the DBC's cycle times), DIR/drive.png and DIR/summary.json.",
     )
     p.add_argument("--cycle", default="bus-route", help=f"{' | '.join(CYCLES)} (default bus-route)")
     p.add_argument("--driver", default="A", help=f"{' | '.join(PROFILES)} (default A)")
@@ -68,7 +77,7 @@ def _check(args: argparse.Namespace) -> None:
     if not -40.0 <= args.ambient <= 60.0:
         raise UserError(f"--ambient must be between -40 and 60 degC, got {args.ambient:g}")
     if not (math.isfinite(args.cooling) and args.cooling >= 0):
-        raise UserError(f"--cooling must be a finite number >= 0 W/K, got {args.cooling:g}")
+        raise UserError(f"--cooling must be >= 0 W/K and finite, got {args.cooling:g}")
     if args.charging < 0:
         raise UserError(f"--charging must be >= 0 s, got {args.charging:g}")
     if args.charging > 0 and args.cycle != "bus-route":
@@ -109,7 +118,7 @@ def run(args: argparse.Namespace) -> int:
             route_scale=args.route_scale, charging_s=args.charging,
             charge_c_rate=args.charge_rate, progress=lambda t: bar.update(1),
         )  # fmt: skip
-    table = result.table
+    table = dict(result.table, district=districts)  # "" on the NEDC
     write_drive_log(out / "drive.csv", table)
     frames = write_can_log(table, dbc, out / "can.log")
     title = (
@@ -118,16 +127,51 @@ def run(args: argparse.Namespace) -> int:
     )
     plot_drive(table, out / "drive.png", title, districts, result.charging)
 
-    temp = table["temp_c"]
-    per_km = (
-        result.drive_energy_kwh / result.distance_km if result.distance_km > 0 else float("nan")
+    grid = GridExcursions(cell)
+    grid.add_many(
+        table["soc_pct"] / 100.0, table["temp_c"], table["current_a"] / tecm.pack.parallel
     )
+    summary = _summary(args, vehicle.name, tecm, result, table, frames, grid)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1) + "\n")
+    temp = table["temp_c"]
     limited = f", pack power-limited {result.power_limited_s} s" if result.power_limited_s else ""
+    per_km = summary["energy_kwh_per_km"]
     print(
         f"{args.cycle}/{args.driver}: {table['time_s'][-1]:.0f} s, {result.distance_km:.2f} km, "
-        f"{per_km:.3f} kWh/km, temperature {temp[0]:.2f} -> {temp[-1]:.2f} C "
-        f"(rise {temp[-1] - temp[0]:+.3f} K, peak {temp.max():.2f} C), "
+        + (f"{per_km:.3f} kWh/km, " if per_km is not None else "")
+        + f"temperature {temp[0]:.2f} -> {temp[-1]:.2f} °C "
+        f"(rise {temp[-1] - temp[0]:+.3f} K, peak {temp.max():.2f} °C), "
         f"SOC {table['soc_pct'][0]:.1f} -> {table['soc_pct'][-1]:.1f} %, {frames} CAN frames"
         f"{limited} -> {out}"
     )
+    warn_grid(args.command, grid)
     return 0
+
+
+def _summary(args, vehicle_name, tecm, result, table, frames, grid) -> dict:
+    """summary.json: what the run was and what it gave (full precision)."""
+    temp = table["temp_c"]
+    per_km = result.drive_energy_kwh / result.distance_km if result.distance_km > 0 else None
+    return {
+        "schema": "packtherm.simulate-summary/1",
+        "cycle": args.cycle,
+        "driver": args.driver,
+        "vehicle": vehicle_name,
+        "cell": args.cell or DEFAULT_CELL,
+        "pack": str(tecm.pack),
+        "ambient_c": args.ambient,
+        "soc_start": args.soc,
+        "seed": args.seed,
+        "cooling_w_per_k": args.cooling,
+        "duration_s": float(table["time_s"][-1]),
+        "distance_km": result.distance_km,
+        "drive_energy_kwh": result.drive_energy_kwh,
+        "energy_kwh_per_km": per_km,
+        "temp_start_c": float(temp[0]),
+        "temp_end_c": float(temp[-1]),
+        "temp_peak_c": float(temp.max()),
+        "soc_end_pct": float(table["soc_pct"][-1]),
+        "power_limited_s": result.power_limited_s,
+        "can_frames": frames,
+        "grid_excursions": grid.to_dict(),
+    }

@@ -6,7 +6,10 @@ temperature as the rested initial state, and compares the cell voltage (log volt
 series) and the temperature with the log's. DIR/report.json holds, per file and over all
 files, voltage_mae_v, voltage_rmse_v, voltage_max_abs_v, temp_mae_k, temp_rmse_k,
 temp_max_abs_k and the logged temp_rise_k; one PNG per file shows measured against model
-and the error. This is how a user checks a parameter set against their own drives.
+and the error (and, when the logged temperature is quantised, e.g. a CAN signal's 0.5 degC,
+its resolution: most of a small temperature error is then that rounding). Where the model
+left the cell's parameter grid is said once and kept in report.json (grid_excursions). This
+is how a user checks a parameter set against their own drives.
 """
 
 from __future__ import annotations
@@ -21,12 +24,17 @@ import numpy as np
 from packtherm.deploy import bundled
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log
 from packtherm.models.cell.accuracy import compare, error_metrics
+from packtherm.models.cell.excursions import GridExcursions
 from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 
 from ..errors import UserError
+from ..notes import warn_grid
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
+QUANTISED_K = (
+    0.05  # a smallest step between distinct logged temperatures this large is a resolution
+)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -48,21 +56,33 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise UserError(f"--pack: {exc}") from None
     if not (math.isfinite(args.cooling) and args.cooling >= 0):
-        raise UserError(f"--cooling: must be a finite number >= 0 W/K, got {args.cooling:g}")
+        raise UserError(f"--cooling: must be >= 0 W/K and finite, got {args.cooling:g}")
     # a bad cell file is a CellParameterError that names the file and the field
     tecm = Tecm(load_cell_parameters(args.cell or bundled(DEFAULT_CELL)), pack, args.cooling)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     files, v_err, t_err = [], [], []
+    grid = GridExcursions(tecm.cell)
     for path in args.drives:
         try:
             log = read_drive_log(path)
         except LogFormatError as exc:
             raise UserError(str(exc)) from None
-        metrics, v_model, t_model = compare(tecm, log)
+        file_grid = GridExcursions(tecm.cell)
+        metrics, v_model, t_model = compare(tecm, log, file_grid)
+        grid.merge(file_grid)
+        step_k = resolution(log["temp_c"])
         png = out / f"{Path(path).stem}.png"
-        _plot(log, pack, v_model, t_model, png, Path(path).name)
-        files.append({"file": str(path), **metrics, "plot": png.name})
+        _plot(log, pack, v_model, t_model, png, Path(path).name, step_k)
+        files.append(
+            {
+                "file": str(path),
+                **metrics,
+                "temp_resolution_k": step_k,
+                "grid_excursions": file_grid.to_dict(),
+                "plot": png.name,
+            }
+        )
         v_err.append(v_model - log["voltage_v"] / pack.series)
         t_err.append(t_model - log["temp_c"])
         print(
@@ -81,14 +101,28 @@ def run(args: argparse.Namespace) -> int:
         "cooling_w_per_k": args.cooling,
         "voltage": "per cell (pack voltage / series)",
         "files": files,
-        "overall": overall,
+        "overall": {**overall, "grid_excursions": grid.to_dict()},
     }
     (out / "report.json").write_text(json.dumps(report, indent=1) + "\n")
     print(f"report in {out / 'report.json'}")
+    warn_grid(args.command, grid)
     return 0
 
 
-def _plot(log, pack: PackLayout, v_model, t_model, path: Path, title: str) -> None:
+def resolution(values: np.ndarray) -> float | None:
+    """The logged signal's resolution if it is quantised: the smallest step between its
+    distinct values, when that is at least QUANTISED_K (a CAN signal's 0.5 degC, a 1 degC
+    sensor); None for a finely resolved or constant signal."""
+    distinct = np.unique(values[np.isfinite(values)])
+    if distinct.size < 2:
+        return None
+    step = float(np.min(np.diff(distinct)))
+    return step if step >= QUANTISED_K else None
+
+
+def _plot(
+    log, pack: PackLayout, v_model, t_model, path: Path, title: str, step_k: float | None
+) -> None:
     import matplotlib
 
     matplotlib.use("Agg")
@@ -105,9 +139,16 @@ def _plot(log, pack: PackLayout, v_model, t_model, path: Path, title: str) -> No
     ax[0][1].plot(t, log["temp_c"], "k", lw=1, label="measured")
     ax[0][1].plot(t, t_model, "C1", lw=1, label="TECM")
     ax[0][1].plot(t, log["ambient_c"], "C0", lw=0.8, ls="--", label="ambient")
-    ax[0][1].set_ylabel("temperature (C)")
+    ax[0][1].set_ylabel("temperature (°C)")
     ax[1][1].plot(t, t_model - log["temp_c"], "C3", lw=0.8)
-    ax[1][1].set_ylabel("temperature error (K)")
+    ax[1][1].set_ylabel("temperature error, model - measured (K)")
+    if step_k is not None:
+        ax[1][1].axhspan(-step_k / 2, step_k / 2, color="0.85", lw=0, zorder=0)
+        ax[1][1].set_title(
+            f"the logged temperature's resolution is {step_k:g} °C:\n"
+            f"errors within ±{step_k / 2:g} K (shaded) are mostly its rounding",
+            fontsize=8,
+        )
     for a in ax.flat:
         a.grid(alpha=0.3)
     for a in ax[1]:
