@@ -92,7 +92,8 @@ class Decoder:
         resync_after: int = 20,
         on_timeline_reset: Callable[[float, float], None] | None = None,
     ) -> None:
-        check_against_dbc(dict(signals), db)
+        signals = check_against_dbc(dict(signals), db)  # min/max the config left out: the DBC's
+        self.signals = signals
         by_name = {m.name: m for m in db.messages}
         grouped: dict[int, list[tuple[str, int, float, float, float, float]]] = {}
         messages: dict[int, Any] = {}

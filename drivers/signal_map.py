@@ -16,14 +16,16 @@ Format (YAML; other top-level sections belong to other parts of the service)::
 
 The value used is `decoded physical value * scale + offset` (so a foreign DBC's sign or
 unit convention is fixed here, e.g. `scale: -1` for discharge-negative current or
-`offset: -273.15` for kelvin); `min`/`max` bound the valid range of that used value;
+`offset: -273.15` for kelvin); `min`/`max` bound the valid range of that used value and
+default to the DBC signal's own range with the scale and offset applied (a negative scale
+swaps its ends; `check_against_dbc` fills them in, and says which came from the DBC);
 `sample` is `latest` (default) or `mean` over the second. Validation names the field and
 the value it rejects, once, in one line.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -46,16 +48,21 @@ class SignalMapError(ValueError):
 
 @dataclass(frozen=True)
 class SignalSpec:
-    """Where one model input comes from and how its raw DBC value becomes the used value."""
+    """Where one model input comes from and how its raw DBC value becomes the used value.
+
+    `min`/`max` None: not in the config, to be taken from the DBC (`check_against_dbc`);
+    `range_from_dbc` says that it was.
+    """
 
     input: str
     message: str
     signal: str
-    min: float
-    max: float
+    min: float | None
+    max: float | None
     scale: float = 1.0
     offset: float = 0.0
     sample: str = "latest"
+    range_from_dbc: bool = False
 
 
 @dataclass(frozen=True)
@@ -123,12 +130,9 @@ def _signal(name: str, spec: Fields) -> SignalSpec:
     spec.reject_unknown(SIGNAL_KEYS)
     message = spec.text("message")
     signal = spec.text("signal")
-    for key in ("min", "max"):
-        if not spec.has(key):
-            raise spec.fail(key, "missing (the valid range of the used value)")
-    lo = spec.number("min")
-    hi = spec.number("max")
-    if not lo < hi:
+    lo = spec.number("min", None) if spec.has("min") else None
+    hi = spec.number("max", None) if spec.has("max") else None
+    if lo is not None and hi is not None and not lo < hi:
         raise spec.fail("max", f"must be greater than min ({lo!r}), got {hi!r}")
     scale = spec.number("scale", 1.0)
     if scale == 0:
@@ -140,9 +144,12 @@ def _signal(name: str, spec: Fields) -> SignalSpec:
 
 def check_against_dbc(
     signals: dict[str, SignalSpec], db: Any, config_name: str = "config", dbc_name: str = "DBC"
-) -> None:
-    """Every mapped message and signal exists in the (cantools) database."""
+) -> dict[str, SignalSpec]:
+    """Every mapped message and signal exists in the (cantools) database; returns the
+    signals with a `min`/`max` the config left out taken from the DBC signal's range
+    (minimum/maximum x scale + offset, ends swapped for a negative scale)."""
     names = {m.name: m for m in db.messages}
+    resolved = {}
     for name, spec in signals.items():
         message = names.get(spec.message)
         if message is None:
@@ -150,9 +157,34 @@ def check_against_dbc(
                 f"{config_name}: signals.{name}.message: no message {spec.message!r} in "
                 f"{dbc_name} (has: {', '.join(sorted(names))})"
             )
-        signals_in = [s.name for s in message.signals]
-        if spec.signal not in signals_in:
+        by_name = {s.name: s for s in message.signals}
+        if spec.signal not in by_name:
             raise SignalMapError(
                 f"{config_name}: signals.{name}.signal: no signal {spec.signal!r} in message "
-                f"{spec.message} of {dbc_name} (has: {', '.join(signals_in)})"
+                f"{spec.message} of {dbc_name} (has: {', '.join(by_name)})"
             )
+        resolved[name] = _with_dbc_range(spec, by_name[spec.signal], config_name, dbc_name)
+    return resolved
+
+
+def _with_dbc_range(spec: SignalSpec, sig: Any, config_name: str, dbc_name: str) -> SignalSpec:
+    if spec.min is not None and spec.max is not None:
+        return spec
+    where = f"{config_name}: signals.{spec.input}"
+    if sig.minimum is None or sig.maximum is None:
+        key = "min" if spec.min is None else "max"
+        raise SignalMapError(
+            f"{where}.{key}: missing, and {dbc_name} gives {spec.message}.{spec.signal} no "
+            "range to default to (set min and max: the valid range of the used value)"
+        )
+    lo, hi = sorted(
+        (sig.minimum * spec.scale + spec.offset, sig.maximum * spec.scale + spec.offset)
+    )
+    lo = lo if spec.min is None else spec.min
+    hi = hi if spec.max is None else spec.max
+    if not lo < hi:
+        raise SignalMapError(
+            f"{where}.{'max' if spec.max is not None else 'min'}: the range [{lo!r}, {hi!r}] "
+            f"(partly from {dbc_name}) is empty"
+        )
+    return replace(spec, min=float(lo), max=float(hi), range_from_dbc=True)

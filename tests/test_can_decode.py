@@ -7,6 +7,7 @@ import math
 from pathlib import Path
 
 import can
+import cantools
 import numpy as np
 import pytest
 import yaml
@@ -18,6 +19,7 @@ from packtherm.drivers.can_decode import REASONS, Decoder, load_dbc
 from packtherm.drivers.signal_map import (
     INPUTS,
     SignalMapError,
+    SignalSpec,
     check_against_dbc,
     load_can_config,
     parse_can_config,
@@ -244,7 +246,6 @@ def _doc():
             "unknown input",
         ),
         (lambda d: d["signals"]["current_a"].update(max=-2000), "signals.current_a.max", "-2000"),
-        (lambda d: d["signals"]["current_a"].pop("min"), "signals.current_a.min", "missing"),
         (lambda d: d["signals"]["current_a"].update(scale="x"), "signals.current_a.scale", "'x'"),
         (lambda d: d["signals"]["current_a"].update(scale=0), "signals.current_a.scale", "0"),
         (
@@ -331,3 +332,47 @@ def test_isolated_backwards_frames_do_not_reset_the_timeline():
     for t in [1.0, 2.0, 1.5, 3.0, 2.5, 2.6, 4.0, 3.9, 3.8, 5.0]:
         decoder.feed(t, frame(soc.frame_id, soc.encode({"SOC": 50}), t))
     assert decoder.timeline_resets == 0 and decoder.rejected["timestamp_backwards"] == 5
+
+
+# --- min/max default to the DBC's range (issue 15) --------------------------------------
+
+
+def test_min_and_max_default_to_the_dbc_range_with_scale_and_offset_applied():
+    doc = _doc()
+    for name in ("speed_kmh", "temp_c", "current_a"):
+        del doc["signals"][name]["min"], doc["signals"][name]["max"]
+    del doc["signals"]["soc_pct"]["max"]  # one end from the config, the other from the DBC
+    config = parse_can_config(doc, FOREIGN_CONFIG)
+    assert config.signals["speed_kmh"].min is None and config.signals["soc_pct"].min == 0
+    signals = check_against_dbc(config.signals, load_dbc(config.dbc_path))
+    ranges = {n: (s.min, s.max) for n, s in signals.items() if s.range_from_dbc}
+    assert ranges == {
+        "speed_kmh": (0.0, pytest.approx(252.0)),  # m/s [0|70] x 3.6
+        "current_a": (-1600.0, 1600.0),  # x -1: the ends swap
+        "soc_pct": (0.0, 100.0),
+        "temp_c": (pytest.approx(-73.15), pytest.approx(126.85)),  # K [200|400] - 273.15
+    }
+    assert not signals["voltage_v"].range_from_dbc and signals["voltage_v"].max == 1000
+
+
+def test_a_negative_scale_swaps_the_dbc_range():
+    db = cantools.database.load_string(
+        'VERSION ""\nBS_:\nBU_: A\nBO_ 1 M: 8 A\n'
+        ' SG_ S : 0|16@1+ (0.1,0) [0|100] "" A\n SG_ N : 16|16@1+ (0.1,0) [0|0] "" A\n',
+        database_format="dbc",
+    )
+    spec = SignalSpec("current_a", "M", "S", None, None, scale=-2.0, offset=10.0)
+    (got,) = check_against_dbc({"current_a": spec}, db).values()
+    assert (got.min, got.max, got.range_from_dbc) == (-190.0, 10.0, True)
+    seen = []
+    decoder = Decoder(db, {"current_a": spec}, lambda i, t, v: seen.append(v))
+    decoder.feed(
+        1.0, can.Message(arbitration_id=1, is_extended_id=False, data=bytes([232, 3]) + bytes(6))
+    )
+    assert seen == [pytest.approx(100.0 * -2.0 + 10.0)]  # raw 1000 x 0.1 = 100: the DBC's max
+    none = SignalSpec("current_a", "M", "N", None, None)  # [0|0]: the DBC gives no range
+    with pytest.raises(
+        SignalMapError,
+        match=r"^my.yaml: signals.current_a.min: missing, and x.dbc gives M.N no range",
+    ):
+        check_against_dbc({"current_a": none}, db, "my.yaml", "x.dbc")

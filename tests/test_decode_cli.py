@@ -233,3 +233,24 @@ def test_the_bundled_simulated_log_decodes_to_its_drive_log(tmp_path, capsys):
         assert np.abs(got[name] - x).max() > 1.0  # so this is not the row value itself
     accel_tol = 2 * 0.005 / 3.6 + 1e-9  # two speed roundings
     np.testing.assert_allclose(got["accel_mps2"], truth["accel_mps2"], rtol=0, atol=accel_tol)
+
+
+def test_inputs_without_min_max_take_the_dbc_range_and_the_summary_says_so(tmp_path, logs, capsys):
+    doc = yaml.safe_load(DEFAULT_CONFIG.read_text())
+    doc["can"]["dbc"] = str((DEFAULT_CONFIG.parent / doc["can"]["dbc"]).resolve())
+    for name in ("temp_c", "current_a"):
+        del doc["signals"][name]["min"], doc["signals"][name]["max"]
+    cfg = tmp_path / "no-range.yaml"
+    cfg.write_text(yaml.safe_dump(doc))
+    ours, theirs = tmp_path / "ours.csv", tmp_path / "theirs.csv"
+    rc, res = decode(capsys, logs["default"], "--config", cfg, "--out", ours)
+    assert rc == 0, res.err
+    line = "valid range from the DBC (no min/max in the config): "
+    assert f"{line}current_a -1500 to 1500, temp_c -40 to 87.5\n" in res.out
+    rc, res = decode(capsys, logs["default"], "--config", cfg, "--json")
+    assert json.loads(res.out)["ranges_from_dbc"] == {
+        "current_a": [-1500.0, 1500.0],
+        "temp_c": [-40.0, 87.5],
+    }
+    decode(capsys, logs["default"], "--config", DEFAULT_CONFIG, "--out", theirs)
+    assert ours.read_bytes() == theirs.read_bytes()  # the drive's values lie in both ranges

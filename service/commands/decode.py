@@ -5,7 +5,8 @@ Reads a CAN log (any python-can format) as fast as possible, or a live bus
 decodes it with the config's DBC and signal map, samples at 1 Hz and writes the
 drive-log CSV (columns whose input is not mapped, or not valid at that second, are
 empty; `accel_mps2` is the backward difference of the speed, as in a drive log).
-Prints frames seen, used, rejected by reason, values out of range, and stale periods.
+Prints frames seen, used, rejected by reason, values out of range, and stale periods, and
+which inputs took their valid range from the DBC (no min/max in the config).
 The quickest way to check a signal map for a new vehicle: run it on a candump of that
 vehicle.
 """
@@ -30,6 +31,7 @@ from packtherm.drivers.signal_map import (
     check_against_dbc,
     load_can_config,
 )
+from packtherm.models.numbers import significant
 from packtherm.service.errors import UserError
 from packtherm.service.sampler import Sample, Sampler, ingest
 
@@ -85,10 +87,11 @@ def _run(args: argparse.Namespace) -> int:
             raise UserError(f"--{flag.replace('_', '-')} must be > 0, got {value!r}")
     config = load_can_config(args.config)
     db = load_dbc(config.dbc_path)
-    check_against_dbc(config.signals, db, str(args.config), config.dbc_path.name)
+    # min/max the config leaves out come from the DBC (the summary says which)
+    signals = check_against_dbc(config.signals, db, str(args.config), config.dbc_path.name)
     samples: list[Sample] = []
-    sampler = Sampler(config.signals, config.stale_after_s, samples.append)
-    decoder = Decoder(db, config.signals, sampler.add, on_timeline_reset=sampler.shift)
+    sampler = Sampler(signals, config.stale_after_s, samples.append)
+    decoder = Decoder(db, signals, sampler.add, on_timeline_reset=sampler.shift)
     source = _open_source(args, config, decoder)
     timer = None
     if args.seconds is not None and isinstance(source, BusSource):
@@ -152,6 +155,9 @@ def counters(
 ) -> dict[str, Any]:
     report = decoder.counters()
     report["mapped_inputs"] = [n for n in sampler.inputs if n in decoder.mapped_inputs]
+    report["ranges_from_dbc"] = {
+        name: [spec.min, spec.max] for name, spec in decoder.signals.items() if spec.range_from_dbc
+    }
     report["samples"] = len(samples)
     report["start_unix_s"] = samples[0].time_s if samples else None
     report["stale_periods"] = dict(sampler.stale_periods)
@@ -169,6 +175,15 @@ def counters(
 
 def print_report(report: dict[str, Any], out: str | None) -> None:
     w = sys.stdout.write
+    ranges = report.get("ranges_from_dbc") or {}
+    if ranges:
+        w(
+            "valid range from the DBC (no min/max in the config): "
+            + ", ".join(
+                f"{k} {significant(lo)} to {significant(hi)}" for k, (lo, hi) in ranges.items()
+            )
+            + "\n"
+        )
     seen, used = report["frames_seen"], report["frames_used"]
     w(f"frames seen {seen}, used {used}, rejected {seen - used}\n")
     for reason, n in report["rejected"].items():
