@@ -6,6 +6,7 @@ import argparse
 
 from packtherm.deploy import bundled
 from packtherm.models.cell.params import load_cell_parameters
+from packtherm.models.numbers import significant as sig
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 
@@ -21,20 +22,20 @@ def run(args: argparse.Namespace) -> int:
     cell = load_cell_parameters(path)
     print(f"{path}: valid ({cell.name})")
     print(
-        f"  capacity {cell.capacity_ah} Ah, {cell.voltage_min_v}-{cell.voltage_max_v} V, "
-        f"m c = {cell.thermal_mass_j_per_k:.1f} J/K"
+        f"  capacity {sig(cell.capacity_ah)} Ah, {sig(cell.voltage_min_v)}-"
+        f"{sig(cell.voltage_max_v)} V, m c = {sig(cell.thermal_mass_j_per_k)} J/K"
     )
     print(
-        f"  grid: SOC {cell.soc_axis.min():g}-{cell.soc_axis.max():g}, "
-        f"{cell.temp_axis_c.min():g}-{cell.temp_axis_c.max():g} C, "
-        f"{cell.current_axis_a.min():g}-{cell.current_axis_a.max():g} A; "
+        f"  grid: SOC {sig(cell.soc_axis.min())}-{sig(cell.soc_axis.max())}, "
+        f"{sig(cell.temp_axis_c.min())}-{sig(cell.temp_axis_c.max())} °C, "
+        f"{sig(cell.current_axis_a.min())}-{sig(cell.current_axis_a.max())} A; "
         f"current dependence: {cell.current_dependence}"
     )
-    print("  at 25 C, SOC 0.5:")
+    print("  at 25 °C, SOC 0.5:")
     for i_a in cell.current_axis_a:
         (r0, r1, r2, c1, c2), _ = cell.rc_at(0.5, 25.0, float(i_a))
         print(
-            f"    |I| = {i_a:5.1f} A: R0 {r0 * 1e3:.3f}  R1 {r1 * 1e3:.3f}  R2 {r2 * 1e3:.3f} mOhm"
-            f"  tau1 {r1 * c1:.1f} s  tau2 {r2 * c2:.1f} s"
+            f"    |I| = {sig(i_a):>5} A: R0 {r0 * 1e3:.3f}  R1 {r1 * 1e3:.3f}  R2 {r2 * 1e3:.3f} mOhm"
+            f"  tau1 {sig(r1 * c1, 3)} s  tau2 {sig(r2 * c2, 3)} s"
         )
     return 0

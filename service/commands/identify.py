@@ -122,7 +122,7 @@ def run(args: argparse.Namespace) -> int:
     )
     for temp, t in result.report["ocv"]["ocv_tests"].items():
         print(
-            f"  OCV test {t['file']} at {float(temp):g} degC: SOC {t['soc_range'][0]:.2f}-"
+            f"  OCV test {t['file']} at {float(temp):g} °C: SOC {t['soc_range'][0]:.2f}-"
             f"{t['soc_range'][1]:.2f}, minus rested OCV mean {t['vs_rested_mean_v'] * 1e3:+.2f} mV, "
             f"max |{t['vs_rested_max_abs_v'] * 1e3:.2f}| mV, max half-gap "
             f"{t['max_half_gap_v'] * 1e3:.2f} mV"

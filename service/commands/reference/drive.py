@@ -99,7 +99,7 @@ def run(args: argparse.Namespace) -> int:
         f"{run.time_s[-1] - run.time_s[0]:.0f} s of drive in {seconds:.1f} s; "
         f"cell {run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V "
         f"({excursions(run.voltage_v)} samples outside {ref.VOLTAGE_MIN_V}-{ref.VOLTAGE_MAX_V} V), "
-        f"temperature {run.temp_c[0]:.2f} -> {run.temp_c[-1]:.2f} degC "
+        f"temperature {run.temp_c[0]:.2f} -> {run.temp_c[-1]:.2f} °C "
         f"(max {run.temp_c.max():.2f}), SOC {soc0:.3f} -> {run.soc[-1]:.3f}"
     )
     return 0

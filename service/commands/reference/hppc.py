@@ -48,10 +48,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     run, seconds = solved
     print(
-        f"{out}: {run.model} HPPC at {args.ambient:g} degC, hA {args.cooling:g} W/K, "
+        f"{out}: {run.model} HPPC at {args.ambient:g} °C, hA {args.cooling:g} W/K, "
         f"{run.time_s[-1] / 3600:.2f} h in {seconds:.1f} s; "
         f"{run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V "
         f"({excursions(run.voltage_v)} samples outside {ref.VOLTAGE_MIN_V}-{ref.VOLTAGE_MAX_V} V), "
-        f"{run.temp_c.min():.2f}-{run.temp_c.max():.2f} degC, final SOC {run.soc[-1]:.3f}"
+        f"{run.temp_c.min():.2f}-{run.temp_c.max():.2f} °C, final SOC {run.soc[-1]:.3f}"
     )
     return 0

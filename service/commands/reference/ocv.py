@@ -62,9 +62,9 @@ def run(args: argparse.Namespace) -> int:
         return 0
     run, seconds = solved
     print(
-        f"{out}: {run.model} C/{1 / args.rate:g} OCV test at {args.ambient:g} degC, hA "
+        f"{out}: {run.model} C/{1 / args.rate:g} OCV test at {args.ambient:g} °C, hA "
         f"{args.cooling:g} W/K, {run.time_s[-1] / 3600:.1f} h in {seconds:.1f} s; "
         f"{run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V, "
-        f"{run.temp_c.min():.2f}-{run.temp_c.max():.2f} degC, SOC down to {run.soc.min():.3f}"
+        f"{run.temp_c.min():.2f}-{run.temp_c.max():.2f} °C, SOC down to {run.soc.min():.3f}"
     )
     return 0
