@@ -309,34 +309,101 @@ def _scree_plot(path: Path, result: PcaResult) -> None:
     fig.savefig(path, dpi=120)
 
 
+DISTRICT_MARKERS = "osD^vPX*hp"
+
+
 def _biplot(path: Path, table: FeatureTable, result: PcaResult) -> None:
+    biplot_figure(table, result).savefig(path, dpi=120)
+
+
+def biplot_figure(table: FeatureTable, result: PcaResult) -> Figure:
+    """Loadings as arrows, rows as points: colour = driver, marker = district (two legends,
+    outside the axes, so no label sits on a point); variable labels nudged apart."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.lines import Line2D
+
     scores = result.scores(table.values)[:, :2]
     scores = scores / np.sqrt(result.eigenvalues[:2])  # unit-variance scores share the axes
-    scale = np.abs(scores).max()
-    fig = Figure(figsize=(6.8, 6.0), layout="constrained")
+    scores = scores / np.abs(scores).max()
+    fig = Figure(figsize=(8.6, 6.0), layout="constrained")
+    FigureCanvasAgg(fig)
     ax = fig.subplots()
     drivers = list(dict.fromkeys(table.drivers))
+    districts = list(dict.fromkeys(table.districts))
     colours = matplotlib.colormaps["tab10"]
-    for i, d in enumerate(drivers):
-        sel = np.array([x == d for x in table.drivers])
-        ax.scatter(*(scores[sel] / scale).T, color=colours(i % 10), label=f"driver {d}", zorder=3)
-        for (x, y), s in zip(scores[sel] / scale, np.array(table.districts)[sel], strict=True):
-            ax.annotate(s, (x, y), textcoords="offset points", xytext=(4, 3), fontsize=8)
+    marker = {s: DISTRICT_MARKERS[k % len(DISTRICT_MARKERS)] for k, s in enumerate(districts)}
+    for (x, y), d, s in zip(scores, table.drivers, table.districts, strict=True):
+        ax.scatter(
+            x, y, color=colours(drivers.index(d) % 10), marker=marker[s], s=46,
+            edgecolors="black", linewidths=0.4, zorder=3,
+        )  # fmt: skip
+    labels = []
     for j, name in enumerate(result.variables):
         x, y = result.loadings[j, :2]
         ax.annotate("", (x, y), (0, 0), arrowprops={"arrowstyle": "->", "color": "black"})
-        ax.text(x * 1.08, y * 1.08, SHORT_NAMES.get(name, name), ha="center", fontsize=9)
+        labels.append(
+            ax.text(x * 1.1, y * 1.1, SHORT_NAMES.get(name, name), ha="center", va="center",
+                    fontsize=9, zorder=4, bbox={"fc": "white", "ec": "none", "alpha": 0.7, "pad": 1})
+        )  # fmt: skip
     ax.axhline(0, color="gray", lw=0.5)
     ax.axvline(0, color="gray", lw=0.5)
-    ax.set_xlim(-1.2, 1.2)
-    ax.set_ylim(-1.2, 1.2)
+    ax.set_xlim(-1.3, 1.3)
+    ax.set_ylim(-1.3, 1.3)
     ax.set_aspect("equal")
     pct = result.variance_pct
     ax.set_xlabel(f"PC1 ({pct[0]:.1f} % of variance): loading / scaled score")
     ax.set_ylabel(f"PC2 ({pct[1]:.1f} % of variance): loading / scaled score")
-    ax.set_title("Loadings (arrows) and rows (points, scaled to fit)")
-    ax.legend(loc="lower left", fontsize=8, title="text = district", title_fontsize=8)
-    fig.savefig(path, dpi=120)
+    ax.set_title("Loadings (arrows) and driver x district rows (points, scaled to fit)")
+    by_driver = [
+        Line2D([], [], ls="", marker="o", color=colours(i % 10), markeredgecolor="black",
+               markeredgewidth=0.4, label=d)
+        for i, d in enumerate(drivers)
+    ]  # fmt: skip
+    fig.legend(handles=by_driver, title="driver (colour)", loc="outside right upper", fontsize=8)
+    if len(districts) > 1:
+        by_district = [
+            Line2D([], [], ls="", marker=marker[s], color="0.55", markeredgecolor="black",
+                   markeredgewidth=0.4, label=s)
+            for s in districts
+        ]  # fmt: skip
+        fig.legend(
+            handles=by_district, title="district (marker)", loc="outside right lower", fontsize=8
+        )
+    _spread_labels(fig, ax, labels)
+    return fig
+
+
+def _spread_labels(fig: Figure, ax, texts: list, rounds: int = 200) -> None:
+    """Nudge text labels apart until no two of their boxes overlap (a few rounds of pairwise
+    pushes along the line between their centres, in display space)."""
+    fig.canvas.draw()  # lay out first: the boxes are measured where they will be drawn
+    renderer = fig.canvas.get_renderer()
+    to_data = ax.transData.inverted()
+    for _ in range(rounds):
+        boxes = [t.get_window_extent(renderer).expanded(1.08, 1.25) for t in texts]
+        moved = False
+        for i in range(len(texts)):
+            for j in range(i + 1, len(texts)):
+                a, b = boxes[i], boxes[j]
+                if not a.overlaps(b):
+                    continue
+                dx = (b.x0 + b.x1 - a.x0 - a.x1) / 2
+                dy = (b.y0 + b.y1 - a.y0 - a.y1) / 2
+                # push along the axis of least overlap, half each way
+                ox = min(a.x1, b.x1) - max(a.x0, b.x0)
+                oy = min(a.y1, b.y1) - max(a.y0, b.y0)
+                if oy <= ox:
+                    step = np.array([0.0, (oy / 2 + 1) * (1 if dy >= 0 else -1)])
+                else:
+                    step = np.array([(ox / 2 + 1) * (1 if dx >= 0 else -1), 0.0])
+                for t, sign in ((texts[i], -1), (texts[j], 1)):
+                    px = ax.transData.transform(t.get_position()) + sign * step
+                    t.set_position(tuple(to_data.transform(px)))
+                boxes[i] = texts[i].get_window_extent(renderer).expanded(1.08, 1.25)
+                boxes[j] = texts[j].get_window_extent(renderer).expanded(1.08, 1.25)
+                moved = True
+        if not moved:
+            return
 
 
 def _timeline_plot(path: Path, traces: Sequence[DriveTrace], setup: StyleSetup | None) -> None:

@@ -180,7 +180,7 @@ def _surface_plot(plt, cell: CellParameters, pulses, key: str, path: Path) -> No
         ax = axes[n // ncol][n % ncol]
         for b, temp in enumerate(cell.temp_axis_c):
             vals, _ = cell.rc_at_many(soc, np.full_like(soc, temp), np.full_like(soc, current))
-            ax.plot(soc * 100, vals[:, k] * scale, color=colors[b], label=f"{temp:g} C")
+            ax.plot(soc * 100, vals[:, k] * scale, color=colors[b], label=f"{temp:g} °C")
             obs = [
                 p for p in pulses
                 if p["current_class_a"] == current and abs(p["temp_c"] - temp) < 5.0
@@ -210,7 +210,7 @@ def _ocv_plot(plt, cell: CellParameters, report, path: Path) -> None:
     fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11, 4))
     colors = plt.cm.coolwarm(np.linspace(0, 1, max(len(cell.ocv_temp_axis_c), 2)))
     for b, temp in enumerate(cell.ocv_temp_axis_c):
-        ax.plot(cell.ocv_soc_axis * 100, cell.ocv_v[:, b], color=colors[b], label=f"{temp:g} C")
+        ax.plot(cell.ocv_soc_axis * 100, cell.ocv_v[:, b], color=colors[b], label=f"{temp:g} °C")
         rested = report["ocv"]["rested"].get(str(float(temp)), [])
         filled = report["ocv"]["filled_from_soc_steps"].get(str(float(temp)), [])
         ax.plot([s * 100 for s, _ in rested], [v for _, v in rested], "o", color=colors[b],

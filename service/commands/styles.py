@@ -6,7 +6,8 @@
 `packtherm drivers` is the same command under its former name, kept as an alias for one
 release.
 
-Each drive log is one driver (named by the file's stem); with ``--segments`` it is split
+Each drive log is one driver (named by the file's stem, or by its folder's name when the
+stems repeat, as in out/A/drive.csv, out/B/drive.csv); with ``--segments`` it is split
 into districts by a column of labels (numbers or text, e.g. ``A``/``B``/``C``; each row
 holds the label of its segment). Every (driver, district) gives one row of the seven
 behaviour variables, and the rows go through PCA with KMO and Bartlett's test.
@@ -165,8 +166,12 @@ def _read_with_labels(path: Path, column: str) -> tuple[Table, list[str]]:
 
 
 def _driver_names(paths: list[Path]) -> list[str]:
-    stems = [p.stem for p in paths]
-    return stems if len(set(stems)) == len(stems) else [str(p.with_suffix("")) for p in paths]
+    """Each log's file stem; if those repeat (out/A/drive.csv, out/B/drive.csv, as
+    `packtherm simulate` writes them), its folder's name; else its path without suffix."""
+    for names in ([p.stem for p in paths], [p.resolve().parent.name for p in paths]):
+        if len(set(names)) == len(names) and all(names):
+            return names
+    return [str(p.with_suffix("")) for p in paths]
 
 
 def _feature_rows(
