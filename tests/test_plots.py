@@ -132,3 +132,23 @@ def test_the_spreading_separates_labels_placed_on_top_of_each_other():
     style_report._spread_labels(fig, ax, texts)
     assert _overlapping(fig, texts) == []
     assert np.all([abs(t.get_position()[0] - 0.5) < 0.5 for t in texts])
+
+
+def test_validate_says_when_the_logged_temperature_is_quantised(tmp_path, saved_figures, capsys):
+    """The bundled DBC carries the cell temperature in 0.5 °C steps: decoded samples are
+    quantised and the plot says that most of the temperature error is that rounding."""
+    decoded = tmp_path / "samples.csv"
+    log = bundled("logs/bus-route-aggressive-25c.log.gz")
+    assert main(["decode", str(log), "--config", str(bundled("config/default.yaml")),
+                 "--out", str(decoded)]) == 0  # fmt: skip
+    drive = bundled("logs/bus-route-aggressive-25c.drive.csv")  # unquantised: no note
+    assert main(["validate", str(decoded), str(drive), "--out", str(tmp_path / "v")]) == 0
+    by_name = {p.rsplit("/", 1)[-1]: f for p, f in saved_figures}
+    note = "the logged temperature's resolution is 0.5 °C"
+    assert any(note in t for t in _texts(by_name["samples.png"]))
+    assert not any("resolution" in t for t in _texts(by_name["bus-route-aggressive-25c.drive.png"]))
+    import json
+
+    files = json.loads((tmp_path / "v" / "report.json").read_text())["files"]
+    assert [f["temp_resolution_k"] for f in files] == [0.5, None]
+    capsys.readouterr()

@@ -2,23 +2,28 @@
 # The main job on the built-in defaults (`make demo`). Until the 1 Hz service lands it runs
 # the most complete chain that exists, on the bundled data only:
 #   bundled candump log -> CAN decoding by the default signal map -> 1 Hz samples
-#   -> TECM run on the decoded current, compared with the logged voltage/temperature
+#   -> TECM run on the decoded current, compared with the logged voltage/temperature: a
+#      self-consistency check (the bundled log was simulated by this same TECM and cell),
+#      not an accuracy figure; the accuracy against the physics reference is README's
+#      "Accuracy and speed" table
 #   -> a fresh simulated drive, and the driving-style PCA of the paper's table.
 set -euo pipefail
-here=$(cd "$(dirname "$0")" && pwd)
+deploy=$(cd "$(dirname "$0")/../deploy" && pwd)
 out=${OUT:-out/demo}
 mkdir -p "$out"
-log="$here/logs/bus-route-aggressive-25c.log.gz"
-config="$here/config/default.yaml"
+log="$deploy/logs/bus-route-aggressive-25c.log.gz"
+config="$deploy/config/default.yaml"
 
 echo "== cell parameters"
 packtherm cell
 echo "== decode the bundled CAN log ($log)"
 packtherm decode "$log" --config "$config" --out "$out/samples.csv"
-echo "== TECM on the decoded samples (bundled cell parameters)"
+echo "== self-consistency check: the TECM on the decoded samples of a log this same TECM and cell"
+echo "   simulated (so the errors show decoding and the DBC's rounding, not the model's accuracy;"
+echo "   accuracy against the physics reference: README, 'Accuracy and speed')"
 packtherm validate "$out/samples.csv" --pack 160S20P --out "$out/validate"
-echo "== simulate a drive (driver C, bus route, 25 C)"
+echo "== simulate a drive (driver C, bus route, 25 °C)"
 packtherm simulate --cycle bus-route --driver C --ambient 25 --soc 0.9 --seed 1 --out "$out/simulate"
 echo "== driving-style PCA of the paper's Tables 4-7"
-packtherm styles --table "$here/examples/paper-driver-table.csv" --out "$out/drivers"
+packtherm styles --table "$deploy/examples/paper-driver-table.csv" --out "$out/styles"
 echo "== done: outputs under $out"
