@@ -33,16 +33,23 @@ def load_runner() -> ModuleType:
     return module
 
 
+def unavailable_message(runner: ModuleType, reason: str) -> str:
+    """Why the VM tests skip, and how to get the full suite: every package they need."""
+    return (
+        f"real SocketCAN VM unavailable: {reason}; these tests need the Debian packages "
+        f"{', '.join(runner.DEBIAN_PACKAGES)}: run `make vm-deps` as root "
+        "(tools/vcan-vm/install-deps.sh)"
+    )
+
+
 @pytest.fixture(scope="session")
 def vcan_vm() -> ModuleType:
     """The runner module; skips with the reason when the VM cannot run on this machine."""
     runner = load_runner()
     reason = runner.unavailable_reason()
     if reason is not None:
-        message = f"real SocketCAN VM unavailable: {reason}"
+        message = unavailable_message(runner, reason)
         if os.environ.get("PACKTHERM_REQUIRE_VCAN_VM") == "1":
-            pytest.fail(
-                f"{message} (PACKTHERM_REQUIRE_VCAN_VM=1; run tools/vcan-vm/install-deps.sh)"
-            )
+            pytest.fail(f"{message} (PACKTHERM_REQUIRE_VCAN_VM=1)")
         pytest.skip(message)
     return runner

@@ -35,6 +35,10 @@ from pathlib import Path
 
 QEMU = "qemu-system-x86_64"
 BUSYBOX = Path("/bin/busybox")
+# What install-deps.sh installs (the same list): QEMU, a kernel with vcan, static busybox
+# for the initramfs, can-utils for the commands the tests run in the guest.
+DEBIAN_PACKAGES = ("qemu-system-x86", "linux-image-amd64", "busybox-static", "can-utils")
+CAN_UTILS = ("candump", "cansend", "canplayer")
 MODULES = ("virtio_pci", "9pnet_virtio", "9p", "overlay", "can", "can_raw", "can_bcm", "vcan")
 CACHE_ENV = "PACKTHERM_VCAN_VM_CACHE"
 DEFAULT_PATH = "/usr/local/sbin:/usr/local/bin:/usr/sbin:/usr/bin:/sbin:/bin"
@@ -173,6 +177,9 @@ def unavailable_reason() -> str | None:
         return "no /boot/vmlinuz-* with a vcan module (apt-get install linux-image-amd64)"
     if not BUSYBOX.is_file() or not _is_static_elf(BUSYBOX):
         return f"{BUSYBOX} is not a static busybox (apt-get install busybox-static)"
+    missing = [tool for tool in CAN_UTILS if shutil.which(tool) is None]
+    if missing:
+        return f"{', '.join(missing)} not installed (apt-get install can-utils)"
     return None
 
 
