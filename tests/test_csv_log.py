@@ -39,3 +39,30 @@ def test_broken_gz_names_the_file(tmp_path, content, message):
         read_drive_log(bad)
     assert str(bad) in str(exc.value) and message in str(exc.value)
     assert len(str(exc.value).splitlines()) == 1
+
+
+def test_drive_logs_carry_a_district_column_and_readers_keep_extra_columns(tmp_path):
+    """simulate writes each second's district; every drive-log reader accepts it (issue 15)."""
+    from packtherm.drivers.csv_log import DRIVE_COLUMNS, read_drive_log, write_drive_log
+    from packtherm.service.commands.reference.drive import _read_source
+
+    n = 4
+    table = {c: np.linspace(1.0, 2.0, n) for c in DRIVE_COLUMNS}
+    table["time_s"] = np.arange(n, dtype=float)
+    table["soc_pct"] = np.full(n, 80.0)
+    table["temp_c"] = table["ambient_c"] = np.full(n, 25.0)
+    table["district"] = np.array(["A", "A", "B", ""])
+    path = tmp_path / "drive.csv"
+    write_drive_log(path, table)
+    assert path.read_text().splitlines()[0] == ",".join([*DRIVE_COLUMNS, "district"])
+    for log in (read_drive_log(path), _read_source(path)):
+        assert log["district"].tolist() == ["A", "A", "B", ""]
+        np.testing.assert_array_equal(log["speed_kmh"], table["speed_kmh"].round(3))
+
+    lines = path.read_text().splitlines()  # a logger's own columns: numbers and free text
+    lines[0] += ",bus_id,note"
+    lines[1:] = [f'{line},{k},"stop, then go"' for k, line in enumerate(lines[1:])]
+    path.write_text("\n".join(lines) + "\n")
+    log = read_drive_log(path)
+    assert log["bus_id"].tolist() == [0.0, 1.0, 2.0, 3.0]
+    assert log["note"].tolist() == ["stop, then go"] * n
