@@ -364,7 +364,7 @@ class LogSource(_Closable):
         self._max_gap_s = max_gap_s
         self._max_errors = max_consecutive_errors
         self.unreadable = 0  # log entries python-can could not parse
-        self.first_unreadable: str | None = None  # where and what, e.g. "line 3: '...'"
+        self.first_unreadable: str | None = None  # where and what: "at line 3: '...'"
         self.frames_read = 0
         self._lines: _CountedLines | None = None
         self._open()
