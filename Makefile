@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test test-fast bench vm-deps wheel-check training-data forecast-model clean
+.PHONY: demo tour test test-fast bench vm-deps wheel-check training-data forecast-model clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -23,6 +23,10 @@ $(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
 
 demo: $(VENV)/.installed-base
 	$(VENV)/bin/packtherm demo
+
+# the offline commands on the bundled data, one after the other
+tour: $(VENV)/.installed-base
+	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" bash tools/offline_tour.sh
 
 test: $(VENV)/.installed-test
 	$(PY) -m pytest -q

@@ -90,7 +90,7 @@ def row(scores: dict[str, Any], key: str, h: int = 120) -> dict[str, Any]:
 
 
 def check_targets(report: dict[str, Any], narx: str) -> dict[str, Any]:
-    """Issue 13's targets, per test drive, for the shipped NARX."""
+    """The forecast targets, per test drive, for the shipped NARX."""
     out: dict[str, Any] = {"drives": {}}
     ok_all = True
     for name, d in report["drives"].items():

@@ -1,4 +1,4 @@
-"""Issue 4's "against physics" check on a committed subset of the accuracy bench's data.
+"""The "against physics" accuracy check on a committed subset of the accuracy bench's data.
 
 Identify from the PyBaMM DFN reference HPPC at 15/25/35/45 C (chamber, hA 3 W/K; the
 bench's files, gzipped), then run the TECM on reference drives it was not fitted on: the

@@ -3,6 +3,7 @@ signals, gaps, state saved and resumed, the systemd watchdog, a bus that goes aw
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import json
 import socket
@@ -149,10 +150,8 @@ def test_watchdog_ready_then_one_per_tick_and_silent_while_the_loop_stalls(tmp_p
     thread = threading.Thread(target=runner.run)
     thread.start()
     while thread.is_alive():
-        try:
+        with contextlib.suppress(TimeoutError):
             got.append((time.monotonic(), sock.recv(100)))
-        except TimeoutError:
-            pass
     thread.join()
     while True:  # what arrived while the loop finished
         try:

@@ -1,4 +1,4 @@
-"""Issue 6 on simulated drivers: the paper's drivers A-D (and the gentle/aggressive
+"""Driving styles on simulated drivers: the paper's drivers A-D (and the gentle/aggressive
 profiles) driven by the vehicle/driver simulator over one bus route, analysed by
 `packtherm styles` per district. Aggressive drivers must score higher on the acceleration
 component than gentle ones, and the ranking must follow the paper's Table 5."""

@@ -5,7 +5,8 @@ Reads a CAN log (any python-can format) as fast as possible, or a live bus
 decodes it with the config's DBC and signal map, samples at 1 Hz and writes the
 drive-log CSV (columns whose input is not mapped, or not valid at that second, are
 empty; `accel_mps2` is the backward difference of the speed, as in a drive log).
-Prints frames seen, used, rejected by reason, values out of range, and stale periods.
+Prints frames seen, used, rejected by reason, values out of range, and stale periods, and
+which inputs took their valid range from the DBC (no min/max in the config).
 The quickest way to check a signal map for a new vehicle: run it on a candump of that
 vehicle.
 """
@@ -30,6 +31,7 @@ from packtherm.drivers.signal_map import (
     check_against_dbc,
     load_can_config,
 )
+from packtherm.models.numbers import significant
 from packtherm.service.errors import UserError
 from packtherm.service.sampler import Sample, Sampler, ingest
 
@@ -42,7 +44,11 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="decode a CAN log or live bus into 1 Hz drive-log samples and print counters",
         description=__doc__.split("\n\n")[1],
     )
-    p.add_argument("log", nargs="?", help="CAN log file (candump .log, .asc, .blf, ...)")
+    p.add_argument(
+        "log",
+        nargs="?",
+        help="CAN log file (candump .log, .asc, .blf, ...; .mf4 needs packtherm[mf4])",
+    )
     p.add_argument("--config", required=True, help="service config YAML (can + signals)")
     p.add_argument("--out", help="write the 1 Hz samples here (drive-log CSV)")
     p.add_argument("--interface", help="read a live bus with this python-can interface")
@@ -81,10 +87,11 @@ def _run(args: argparse.Namespace) -> int:
             raise UserError(f"--{flag.replace('_', '-')} must be > 0, got {value!r}")
     config = load_can_config(args.config)
     db = load_dbc(config.dbc_path)
-    check_against_dbc(config.signals, db, str(args.config), config.dbc_path.name)
+    # min/max the config leaves out come from the DBC (the summary says which)
+    signals = check_against_dbc(config.signals, db, str(args.config), config.dbc_path.name)
     samples: list[Sample] = []
-    sampler = Sampler(config.signals, config.stale_after_s, samples.append)
-    decoder = Decoder(db, config.signals, sampler.add, on_timeline_reset=sampler.shift)
+    sampler = Sampler(signals, config.stale_after_s, samples.append)
+    decoder = Decoder(db, signals, sampler.add, on_timeline_reset=sampler.shift)
     source = _open_source(args, config, decoder)
     timer = None
     if args.seconds is not None and isinstance(source, BusSource):
@@ -112,7 +119,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def _open_source(args: argparse.Namespace, config: CanConfig, decoder: Decoder) -> CanSource:
     if args.log:
-        return LogSource(args.log)
+        return LogSource(args.log, warn_unreadable=False)  # the summary says it
     interface = args.interface or config.interface
     channel = args.channel or config.channel
     options = config.bus_options if interface == config.interface else {}
@@ -148,6 +155,9 @@ def counters(
 ) -> dict[str, Any]:
     report = decoder.counters()
     report["mapped_inputs"] = [n for n in sampler.inputs if n in decoder.mapped_inputs]
+    report["ranges_from_dbc"] = {
+        name: [spec.min, spec.max] for name, spec in decoder.signals.items() if spec.range_from_dbc
+    }
     report["samples"] = len(samples)
     report["start_unix_s"] = samples[0].time_s if samples else None
     report["stale_periods"] = dict(sampler.stale_periods)
@@ -156,6 +166,7 @@ def counters(
     }
     if isinstance(source, LogSource):
         report["unreadable_log_entries"] = source.unreadable
+        report["first_unreadable_log_entry"] = source.first_unreadable
     if isinstance(source, BusSource):
         report["bus_episodes"] = source.episodes
         report["bus_reconnects"] = source.reconnects
@@ -164,6 +175,15 @@ def counters(
 
 def print_report(report: dict[str, Any], out: str | None) -> None:
     w = sys.stdout.write
+    ranges = report.get("ranges_from_dbc") or {}
+    if ranges:
+        w(
+            "valid range from the DBC (no min/max in the config): "
+            + ", ".join(
+                f"{k} {significant(lo)} to {significant(hi)}" for k, (lo, hi) in ranges.items()
+            )
+            + "\n"
+        )
     seen, used = report["frames_seen"], report["frames_used"]
     w(f"frames seen {seen}, used {used}, rejected {seen - used}\n")
     for reason, n in report["rejected"].items():
@@ -174,7 +194,12 @@ def print_report(report: dict[str, Any], out: str | None) -> None:
         w("values out of range: " + ", ".join(f"{k} {v}" for k, v in bad.items()) + "\n")
     for key in ("timeline_resets", "unreadable_log_entries", "bus_episodes", "bus_reconnects"):
         if report.get(key):
-            w(f"{key.replace('_', ' ')}: {report[key]}\n")
+            first = report.get("first_unreadable_log_entry") if key.startswith("unread") else None
+            w(
+                f"{key.replace('_', ' ')}: {report[key]}"
+                + (f" (first {first})" if first else "")
+                + "\n"
+            )
     n = report["samples"]
     w(f"1 Hz samples: {n}" + (f" -> {Path(out)}" if out else "") + "\n")
     if n:
