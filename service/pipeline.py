@@ -6,7 +6,7 @@
 
 No I/O and no clock here: `Runner` decides when a tick happens and what is published, so
 the same pipeline runs on a live bus, on a replayed log and in the benchmark. The state
-that must survive a restart (estimator, input history, advisor, tracker counts) goes
+that must survive a restart (estimator, input history, advisor, grid excursions) goes
 through `state()` / `restore()`.
 """
 
@@ -18,6 +18,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from packtherm.drivers.signal_map import INPUTS
+from packtherm.models.cell.excursions import GridExcursions
 from packtherm.models.cell.params import CellParameters
 from packtherm.models.cell.tecm import Tecm, TecmState
 from packtherm.models.estimation import Estimate, Estimator, EstimatorConfig
@@ -81,6 +82,8 @@ class Pipeline:
         pack_mass = config.pack.cells * cell.thermal_mass_j_per_k
         self.advisor = PrecoolAdvisor(config.precool, pack_mass)
         self.counters = PipelineCounters()
+        self.cell = cell
+        self.excursions = GridExcursions(cell)  # where the estimate left the parameter grid
         self._constants = dict(config.input_constants)
         self._prev_speed_kmh = math.nan
         self._tick = 0
@@ -124,6 +127,8 @@ class Pipeline:
         )
         temp_now = est.temp_c if est.initialised else x.temp_c
         soc = est.soc if est.initialised else x.soc_pct / 100.0
+        if est.initialised:
+            self.excursions.add(est.soc, est.temp_c, abs(x.current_a) / self.config.pack.parallel)
         self.history.push(
             x.current_a, x.voltage_v, x.speed_kmh, x.accel_mps2, soc, x.pedal_pct,
             x.ambient_c, temp_now,
@@ -161,6 +166,7 @@ class Pipeline:
             "estimator": self.estimator.to_dict(),
             "history": self.history.to_dict(),
             "advisor": self.advisor.to_dict(),
+            "grid_excursions": self.excursions.to_dict(),
             "prev_speed_kmh": None if math.isnan(self._prev_speed_kmh) else self._prev_speed_kmh,
         }
 
@@ -168,7 +174,8 @@ class Pipeline:
         """Resume from `state()`; raises ValueError/KeyError/TypeError if it does not fit."""
         estimator = Estimator.from_dict(state["estimator"], self.tecm)
         history = InputHistory.from_dict(state["history"])
-        self.estimator, self.history = estimator, history
+        excursions = GridExcursions.from_dict(state.get("grid_excursions") or {}, self.cell)
+        self.estimator, self.history, self.excursions = estimator, history, excursions
         self.advisor.restore(state.get("advisor", {}))
         prev = state.get("prev_speed_kmh")
         self._prev_speed_kmh = math.nan if prev is None else float(prev)

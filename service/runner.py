@@ -105,6 +105,7 @@ class Runner:
         self._source: Any = None
         self._last_save = -math.inf
         self._ready = False
+        self._grid_said = False  # the first excursion beyond the cell's grid is logged once
         self.cell_sha256 = _sha256(config.cell_path)
         self.model_sha256 = _sha256(config.model_path)
         cell = load_cell_parameters(config.cell_path)
@@ -305,6 +306,9 @@ class Runner:
             )
         if tick == 1 or tick % int(self.config.health_every_s) == 0:
             self._put("health", payloads.health_payload(vid, now, tick, self.health()))
+        if not self._grid_said and self.pipeline.excursions.outside:
+            self._grid_said = True
+            log.warning("vehicle %s: %s", vid, self.pipeline.excursions.summary())
         if r.estimate.initialised:
             if not self._ready:
                 self._ready = True
@@ -367,6 +371,7 @@ class Runner:
             },
             "forecast_errors": p.counters.forecast_errors,
             "precool_switches": p.advisor.switches,
+            "grid_excursions": p.excursions.to_dict(),
             "published": dict(self.stats.published),
             "state": {
                 "resumed": self.stats.resumed,

@@ -6,6 +6,8 @@ from __future__ import annotations
 import contextlib
 import errno
 import json
+import logging
+import re
 import socket
 import threading
 import time
@@ -16,6 +18,7 @@ import numpy as np
 import pytest
 from service_helpers import CELL_TEMP_ID, check_payload, cut_log
 
+from packtherm.deploy import bundled
 from packtherm.service import state_store
 from packtherm.service.config import load_config
 from packtherm.service.runner import Runner
@@ -223,3 +226,36 @@ def test_the_bus_goes_away_for_10_s_and_comes_back(tmp_path):
     back = [h for h in down if h["can"]["bus_reconnects"] >= 1]
     assert back and all(h["can"]["bus_connected"] for h in back)
     assert any(h["stale_inputs"] == [] for h in back)  # every input valid again
+
+
+def test_running_off_the_cells_grid_is_counted_in_health_logged_once_and_resumed(
+    tmp_path, short_log, caplog
+):
+    """A cell identified at 40-70 degC, run at the log's 25 degC: the TECM runs on the
+    grid's edge, and the service says so (health, one log line) and remembers it."""
+    text = bundled("cells/lfp-20ah.yaml").read_text()
+    grid = re.search(r"^grid:\n(?:  .*\n)+", text, re.M).group(0)
+    (axis,) = re.findall(r"^  temp_c: \[(.*)\]$", grid, re.M)
+    hot = ", ".join(str(float(x) + 25.0) for x in axis.split(","))
+    cell = tmp_path / "hot-cell.yaml"
+    cell.write_text(text.replace(grid, grid.replace(f"[{axis}]", f"[{hot}]")))
+    config = make_config(tmp_path, cell=str(cell), **{"state.max_age_s": 1e12})
+    with caplog.at_level(logging.WARNING, logger="packtherm"):
+        runner, sink = run_log(config, short_log)
+    grid_health = sink.of("health")[-1]["grid_excursions"]
+    check_payload("health", sink.of("health")[-1])
+    assert grid_health["temp_c"]["grid"][0] == pytest.approx(40.0)
+    below = grid_health["temp_c"]["below"]
+    assert grid_health["samples_outside"] == grid_health["samples"] == below["samples"] > 100
+    assert 14.0 < below["max"] < 16.0  # the log is at ~25 degC
+    said = [r.getMessage() for r in caplog.records if "parameter grid" in r.getMessage()]
+    assert len(said) == 1 and "below the grid's 40 °C" in said[0]
+    resumed = Runner(config, ListSink(), log_path=short_log, speed=0)
+    assert resumed.resume() == "resumed"
+    assert resumed.health()["grid_excursions"] == runner.pipeline.excursions.to_dict()
+
+
+def test_on_the_grid_nothing_is_counted(tmp_path, short_log):
+    _, sink = run_log(make_config(tmp_path), short_log, save_state=False)
+    grid_health = sink.of("health")[-1]["grid_excursions"]
+    assert grid_health["samples"] > 100 and grid_health["samples_outside"] == 0
