@@ -18,7 +18,7 @@ $(VENV)/.installed-base: pyproject.toml setup.py | $(PY)
 # + pytest, ruff, zenoh-cli (dev), PyBaMM, factor-analyzer (reference) and the CPU torch
 # (train): what the tests use
 $(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
-	$(VENV)/bin/pip install --quiet -e ".[dev,reference,train]"
+	$(VENV)/bin/pip install --quiet -e ".[dev,reference,train,mf4]"
 	touch $@
 
 demo: $(VENV)/.installed-base

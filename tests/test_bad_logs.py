@@ -9,10 +9,10 @@ read and the first one's number and text.
 from __future__ import annotations
 
 import gzip
-import importlib.util
 import json
 import logging
 
+import can.io.mf4
 import pytest
 from can_synth import DEFAULT_CONFIG, encode_drive, load, synthetic_drive, write_log
 
@@ -21,7 +21,6 @@ from packtherm.service.cli import main
 
 GARBAGE = bytes(range(256)) * 8  # no newline-free run of text, every byte value
 LINES_FIRST_1 = "unreadable lines; first at line 1: '"
-HAS_ASAMMDF = importlib.util.find_spec("asammdf") is not None
 
 
 def _one_line_exit_2(capsys, argv):
@@ -68,14 +67,14 @@ def test_an_unreadable_log_is_one_line_naming_the_file(
     assert "unpack" not in err  # no Python message about the parser's internals
 
 
-@pytest.mark.skipif(HAS_ASAMMDF, reason="asammdf installed: MF4 is readable here")
-def test_mf4_without_asammdf_says_how_to_get_it(tmp_path, capsys):
+def test_mf4_without_asammdf_says_how_to_get_it(tmp_path, capsys, monkeypatch):
+    """python-can's reader without asammdf (what `pip install packtherm` alone has)."""
+    monkeypatch.setattr(can.io.mf4, "asammdf", None)
     path = _write(tmp_path / "drive.mf4", GARBAGE)
     err = _one_line_exit_2(capsys, ["decode", str(path), "--config", str(DEFAULT_CONFIG)])
     assert "drive.mf4" in err and "asammdf" in err and "packtherm[mf4]" in err
 
 
-@pytest.mark.skipif(not HAS_ASAMMDF, reason="needs the mf4 extra (asammdf)")
 def test_mf4_with_asammdf_reads_what_python_can_writes(tmp_path):
     config, db = load(DEFAULT_CONFIG)
     frames = encode_drive(config, db, synthetic_drive(n_s=3))

@@ -42,7 +42,7 @@ def test_each_make_target_installs_only_what_it_needs():
         prereq, _ = _recipe(target)
         assert ".installed-test" in prereq, target
     _, test = _recipe("$(VENV)/.installed-test")
-    assert any('-e ".[dev,reference,train]"' in line for line in test), test
+    assert any('-e ".[dev,reference,train,mf4]"' in line for line in test), test
     assert "train" not in "".join(base)  # the demo needs no torch
 
 
