@@ -71,3 +71,16 @@ def test_state_round_trip_and_bad_settings():
     assert (other.recommend, other.since_s, other.switches) == (True, 5.0, 1)
     with pytest.raises(PrecoolSettingsError, match=r"hysteresis_k: .*-1"):
         PrecoolSettings(hysteresis_k=-1)
+
+
+def test_a_pack_already_above_the_limit_gets_the_power_that_stops_the_rise():
+    """Not the power that would undo the excess within the first second."""
+    temps = ramp(35.1, 0.01)  # 0.1 K above now, still rising 0.01 K/s
+    _, _, crossing, power = assess(temps, 35.0, C_PACK, start_c=35.1)
+    assert crossing == 1
+    assert power == pytest.approx(C_PACK * 0.01)  # 0.01 K/s held at zero
+    cooled = temps - power * np.arange(1, 121) / C_PACK
+    assert cooled.max() == pytest.approx(35.1, abs=1e-9)
+    # below the limit now, the start changes nothing: the limit is the ceiling
+    below = ramp(34.0, 0.02)
+    assert assess(below, 35.0, C_PACK, start_c=34.0)[3] == assess(below, 35.0, C_PACK)[3]

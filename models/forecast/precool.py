@@ -7,10 +7,14 @@ For a forecast T(t), t = 1..H s, and a limit T_lim (default 35 degC, the top of 
 - peak: max T(t) and when;
 - crossing: the first t with T(t) >= T_lim; the lead time is the time left until then;
 - cooling power: the constant extra heat removal (pack, W) that keeps every forecast point
-  at or below the limit, P = C_pack max_t (T(t) - T_lim)+ / t, with C_pack the pack's
+  at or below the ceiling, P = C_pack max_t (T(t) - T_ceil)+ / t, with C_pack the pack's
   lumped thermal mass (series x parallel x m c). Applied from now, an extra P lowers the
   temperature at t by P t / C_pack (lumped model; the feedback of the lower temperature
-  on the pack's own cooling is left out, which errs towards more cooling).
+  on the pack's own cooling is left out, which errs towards more cooling). The ceiling is
+  the limit, or the temperature now when the pack is already above it: then P stops the
+  rise. Holding the limit itself would have to undo the excess within the first second
+  (P = C_pack x excess / 1 s: 40 kW for 0.07 K on a 160S5P bus pack), which no chiller
+  can and no controller should be told.
 
 The recommendation switches on when the forecast reaches the limit and off only once the
 peak has fallen `hysteresis_k` below it, each state held at least `min_on_s` / `min_off_s`
@@ -59,7 +63,7 @@ class Advice:
     peak_c: float
     peak_in_s: int
     crossing_in_s: int | None  # first second at or above the limit, None if not within H
-    cooling_power_w: float  # extra pack cooling that holds the forecast at the limit
+    cooling_power_w: float  # extra pack cooling that holds the forecast at the ceiling
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
@@ -77,15 +81,20 @@ class Advice:
 
 
 def assess(
-    temps_c: NDArray[np.float64], limit_c: float, pack_thermal_mass_j_per_k: float
+    temps_c: NDArray[np.float64],
+    limit_c: float,
+    pack_thermal_mass_j_per_k: float,
+    start_c: float | None = None,
 ) -> tuple[float, int, int | None, float]:
-    """(peak, seconds to the peak, seconds to the first crossing or None, cooling power W)."""
+    """(peak, seconds to the peak, seconds to the first crossing or None, cooling power W)
+    of a forecast `temps_c` (t = 1..H s) that starts at `start_c` now (module docstring)."""
     t = np.asarray(temps_c, dtype=float)
     k = int(np.argmax(t))
     above = np.nonzero(t >= limit_c)[0]
     crossing = int(above[0]) + 1 if above.size else None
+    ceiling = limit_c if start_c is None or not start_c > limit_c else float(start_c)
     seconds = np.arange(1, len(t) + 1, dtype=float)
-    excess_rate = np.max(np.maximum(t - limit_c, 0.0) / seconds) if len(t) else 0.0
+    excess_rate = np.max(np.maximum(t - ceiling, 0.0) / seconds) if len(t) else 0.0
     return float(t[k]), k + 1, crossing, float(pack_thermal_mass_j_per_k * excess_rate)
 
 
@@ -99,9 +108,14 @@ class PrecoolAdvisor:
         self.since_s = -math.inf  # time of the last switch
         self.switches = 0
 
-    def update(self, temps_c: NDArray[np.float64], now_s: float) -> Advice:
+    def update(
+        self, temps_c: NDArray[np.float64], now_s: float, start_c: float | None = None
+    ) -> Advice:
+        """The advice for a forecast made at `now_s` from `start_c` degC."""
         s = self.settings
-        peak, peak_in, crossing, power = assess(temps_c, s.limit_c, self.pack_thermal_mass_j_per_k)
+        peak, peak_in, crossing, power = assess(
+            temps_c, s.limit_c, self.pack_thermal_mass_j_per_k, start_c
+        )
         held_for = now_s - self.since_s
         if not self.recommend:
             want = crossing is not None
