@@ -137,19 +137,22 @@ def _run_one_affine(
         x0 = t_now - s * float(ambient_past_c[-1])
     wz = f.w2[None, :] * z_exo  # (H, hidden): each unit's output weight x its exogenous part
     w2fb = f.w2 * w_fb
+    # loop invariants, hoisted (the same operations in the same order, once)
+    s_amb_prev = s * amb_prev
+    amb_cooled = amb * (1.0 - decay) if heat else None
     x_prev = np.full(h, x0)  # x(k-1) for k = 1..H, first guess: no change
     active = None
     for _ in range(h + 1):
-        fb_prev = x_prev - s * amb_prev if heat else x_prev
+        fb_prev = x_prev - s_amb_prev if heat else x_prev
         new_active = (z_exo + fb_prev[:, None] * w_fb) > 0.0
-        if active is not None and np.array_equal(new_active, active):
+        if active is not None and (new_active == active).all():  # same shape: array_equal
             break
         active = new_active
-        alpha = f.b2 + np.sum(wz * active, axis=1)
+        alpha = f.b2 + (wz * active).sum(axis=1)
         beta = active @ w2fb
         if heat:
             a = decay + k_per_w * beta
-            b = amb * (1.0 - decay) + k_per_w * (alpha - beta * s * amb_prev)
+            b = amb_cooled + k_per_w * (alpha - beta * s * amb_prev)
         elif spec.target == "increment":
             a, b = 1.0 + beta, alpha
         else:

@@ -252,7 +252,7 @@ class Forecaster:
         raw, temps, rows = raw[first:], temps[first:], rows - first
         feats = feature_matrix(spec.inputs, raw, self.ctx)
         fb = temps - raw[:, I_AMBIENT] if spec.feedback == "temp_rel_k" else temps
-        return float(np.mean(model.predict_rows(regressors(spec, feats, fb, rows))))
+        return float(model.predict_rows(regressors(spec, feats, fb, rows)).mean())
 
     def _tecm_forward(
         self,

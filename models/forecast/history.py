@@ -88,13 +88,22 @@ class InputHistory:
         end = self._count % self.capacity
         return (np.arange(end - n, end)) % self.capacity
 
+    def _rows(self, n: int) -> NDArray[np.float64]:
+        """A copy of the last min(n, len) rows, oldest first: slices, not `_order`'s fancy
+        index (the forecasts read two windows a tick)."""
+        n = min(n, len(self))
+        end = self._count % self.capacity
+        if n <= end:
+            return self._data[end - n : end].copy()
+        return np.concatenate((self._data[end - n :], self._data[:end]))
+
     def window(self, n: int, fill: Mapping[str, float] | None = None) -> NDArray[np.float64]:
         """The last min(n, len) ticks, (m, len(COLUMNS)), oldest first (a copy).
 
         With `fill` (column -> default), NaN left by a channel that had no valid value yet
         is replaced by that channel's first valid value later in the window, or the default.
         """
-        block = self._data[self._order(n)]
+        block = self._rows(n)
         if fill is not None and np.isnan(block).any():
             _fill_leading(block, fill)
         return block

@@ -197,6 +197,11 @@ def regressors(
     must have its delays inside the series (rows >= the longest delay).
     """
     rows = np.asarray(rows, dtype=np.intp)
-    cols = [features[rows - d] for d in spec.input_delays]
-    cols.append(np.stack([feedback[rows - d] for d in spec.feedback_delays], axis=1))
-    return np.concatenate(cols, axis=1)
+    n_in = features.shape[1]
+    nx = n_in * len(spec.input_delays)
+    out = np.empty((len(rows), nx + len(spec.feedback_delays)))  # filled in place: no stack
+    for k, d in enumerate(spec.input_delays):
+        out[:, k * n_in : (k + 1) * n_in] = features[rows - d]
+    for k, d in enumerate(spec.feedback_delays):
+        out[:, nx + k] = feedback[rows - d]
+    return out

@@ -60,6 +60,8 @@ def integrate_heat(
     """Temperatures after each step of a heat-rate sequence (length of `heat_w`)."""
     decay, k = thermal_factors(cooling_w_per_k, thermal_mass_j_per_k, dt_s)
     heat = np.asarray(heat_w, dtype=float)
-    amb = np.broadcast_to(np.asarray(ambient_c, dtype=float), heat.shape)
+    amb = np.asarray(ambient_c, dtype=float)
+    if amb.shape != heat.shape:  # broadcast_to costs as much as the arithmetic; rarely needed
+        amb = np.broadcast_to(amb, heat.shape)
     n = len(heat)
     return affine_scan(np.full(n, decay), amb * (1.0 - decay) + heat * k, float(temp_now_c))[1:]
