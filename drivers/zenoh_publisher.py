@@ -26,6 +26,8 @@ KINDS = ("estimate", "forecast", "precool", "health")
 ROOT = "vehicle/{vehicle_id}/bms/thermal"
 CACHE_SAMPLES = 4
 HEARTBEAT_S = 1.0
+# one encoder for every put: json.dumps with options builds a new JSONEncoder each call
+_ENCODE = json.JSONEncoder(separators=(",", ":"), allow_nan=False).encode
 
 
 def key_of(vehicle_id: str, kind: str) -> str:
@@ -73,7 +75,7 @@ class ZenohPublisher:
     def put(self, kind: str, payload: dict[str, Any]) -> bool:
         """Publish one payload (JSON); False (and counted) if zenoh refused it."""
         try:
-            self._publishers[kind].put(json.dumps(payload, separators=(",", ":"), allow_nan=False))
+            self._publishers[kind].put(_ENCODE(payload))
         except Exception as exc:  # zenoh raises ZError; a closed session raises others
             self.failed[kind] += 1
             if self.failed[kind] == 1:

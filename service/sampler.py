@@ -119,29 +119,28 @@ class Sampler:
             self._end = self._origin + self._k + self._phase
 
     def _close(self) -> bool:
+        # Python lists, one array each at the end: numpy item assignment costs ~100 ns
         tick = self._end
-        n = len(self.inputs)
-        value = np.full(n, math.nan)
-        age = np.full(n, math.inf)
-        valid = np.zeros(n, dtype=bool)
-        for i in range(n):
-            buf = self._buf[i]
+        held, last_t, was_valid = self._held, self._last_t, self._was_valid
+        value: list[float] = []
+        age: list[float] = []
+        for i, buf in enumerate(self._buf):
             if buf:
-                self._held[i] = sum(buf) / len(buf) if self._mean[i] else buf[-1]
+                held[i] = sum(buf) / len(buf) if self._mean[i] else buf[-1]
                 if i == self._current:
                     self._rms = math.sqrt(sum(x * x for x in buf) / len(buf))
                 buf.clear()
-            age[i] = tick - self._last_t[i]
-            ok = self._mapped[i] and age[i] <= self.stale_after_s
-            if ok:
-                value[i] = self._held[i]
-                valid[i] = True
-            elif self._was_valid[i]:
+            a = tick - last_t[i]
+            ok = self._mapped[i] and a <= self.stale_after_s
+            if not ok and was_valid[i]:
                 self.stale_periods[self.inputs[i]] += 1
-            self._was_valid[i] = ok
-        rms = self._rms if self._current >= 0 and valid[self._current] else math.nan
-        self._on_sample(Sample(self._origin + self._k, self._k, value, age, valid, rms))
-        return bool(valid.any())
+            was_valid[i] = ok
+            age.append(a)
+            value.append(held[i] if ok else math.nan)
+        rms = self._rms if self._current >= 0 and was_valid[self._current] else math.nan
+        arrays = np.array(value), np.array(age), np.array(was_valid)
+        self._on_sample(Sample(self._origin + self._k, self._k, *arrays, rms))
+        return any(was_valid)
 
 
 def ingest(frames: Iterable[tuple[float, can.Message]], decoder: Decoder, sampler: Sampler) -> None:
