@@ -1,5 +1,7 @@
 """Decode CAN frames into model inputs by configuration: the DBC is parsed once, the hot path
-is one dict lookup by arbitration ID and one cantools decode per mapped frame.
+is one dict lookup by arbitration ID and one cantools decode per mapped frame, memoised by
+payload (decoding is a pure function of the bytes, and cyclic frames repeat theirs: half of
+the bundled log's frames are repeats of one of their message's last `MEMO_PAYLOADS`).
 
 Every frame ends in exactly one counter, so `frames_seen == frames_used + sum(rejected)`:
 a frame is *used* if at least one of its mapped values was in range and went to the sink;
@@ -58,6 +60,7 @@ REASONS = (
 ) = range(len(REASONS))
 EXTENDED = 0x8000_0000  # key bit separating 29-bit from 11-bit identifiers
 TS_LIMIT_S = 1e11  # |timestamp| beyond this (year ~5100) is garbage, not time
+MEMO_PAYLOADS = 256  # decoded payloads kept per message (cleared when full: bounded memory)
 
 # sink(input_index, timestamp_s, used_value)
 Sink = Callable[[int, float, float], None]
@@ -104,9 +107,11 @@ class Decoder:
             grouped.setdefault(key, []).append(
                 (spec.signal, inputs.index(name), spec.scale, spec.offset, spec.min, spec.max)
             )
-        # key -> (decode, payload length, ((signal, input index, scale, offset, lo, hi), ...))
+        # key -> (decode, payload length, ((signal, input index, scale, offset, lo, hi), ...),
+        #         {payload bytes: decoded values})
         self._entries = {
-            k: (messages[k].decode_simple, messages[k].length, tuple(v)) for k, v in grouped.items()
+            k: (messages[k].decode_simple, messages[k].length, tuple(v), {})
+            for k, v in grouped.items()
         }
         self._known = frozenset(frame_key(m.frame_id, m.is_extended_frame) for m in db.messages)
         self._sink = sink
@@ -160,16 +165,22 @@ class Decoder:
                 if entry is None or msg.is_error_frame or msg.is_remote_frame:
                     rej[self._unusable(key, msg)] += 1
                     continue
-                decode, length, mapped = entry
+                decode, length, mapped, memo = entry
                 data = msg.data
                 if len(data) != length:
                     rej[_WRONG_DLC] += 1
                     continue
-                try:
-                    values = decode(data, False)
-                except Exception:  # cantools/bitstruct raise several types for bad payloads
-                    rej[_DECODE_ERROR] += 1
-                    continue
+                payload = bytes(data)
+                values = memo.get(payload)
+                if values is None:
+                    try:
+                        values = decode(data, False)
+                    except Exception:  # cantools/bitstruct raise several types for bad payloads
+                        rej[_DECODE_ERROR] += 1
+                        continue
+                    if len(memo) >= MEMO_PAYLOADS:
+                        memo.clear()
+                    memo[payload] = values
                 used = present = False
                 for signal, index, scale, offset, lo, hi in mapped:
                     try:
