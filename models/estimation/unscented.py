@@ -69,16 +69,17 @@ def scalar_update(
     P - K P_xz^T - P_xz K^T + K S K^T, so it stays an honest covariance).
     """
     k = pxz / s
+    kc = k[:, None]  # outer products by broadcasting: np.outer's own, without its wrapper
     if frozen is None:
         x += k * innovation
-        p -= np.outer(k, pxz)
+        p -= kc * pxz
         return
     k[frozen] = 0.0
     x += k * innovation
-    kp = np.outer(k, pxz)
+    kp = kc * pxz
     p -= kp
     p -= kp.T
-    p += s * np.outer(k, k)
+    p += s * (kc * k)
 
 
 def ensure_spd(p: NDArray[np.float64], floor: NDArray[np.float64]) -> bool:
