@@ -12,8 +12,6 @@ import math
 from collections.abc import Mapping
 from typing import Any
 
-import numpy as np
-
 from packtherm.models.estimation import Estimate
 from packtherm.models.forecast import Forecast
 from packtherm.models.forecast.precool import Advice
@@ -76,7 +74,7 @@ def forecast_payload(
             {
                 "scenario": scenario,
                 "model": f.model,
-                "temps_c": np.round(f.temps_c, 4).tolist(),
+                "temps_c": f.temps_c.round(4).tolist(),  # np.round without its wrapper
                 "peak_c": round(f.peak_c, 4),
                 "peak_in_s": f.peak_in_s,
             }

@@ -152,13 +152,17 @@ def replay(raw: NDArray[np.float64], horizon_s: int, end_back: int) -> NDArray[n
     n = len(raw)
     end = max(1, n - end_back)  # exclusive end index of the replayed stretch
     start = end - horizon_s
-    idx = np.arange(start, end)
-    if start < 0:
-        avail = np.arange(0, end)
-        idx = avail[np.arange(horizon_s) % len(avail)]
-    fut = raw[idx].copy()
-    steps = raw[idx, I_SOC] - raw[np.maximum(idx - 1, 0), I_SOC]
-    fut[:, I_SOC] = raw[-1, I_SOC] + np.cumsum(steps)
+    if start >= 1:  # the usual case, by slices (the same values as the index arrays below)
+        fut = raw[start:end].copy()
+        steps = raw[start:end, I_SOC] - raw[start - 1 : end - 1, I_SOC]
+    else:
+        idx = np.arange(start, end)
+        if start < 0:
+            avail = np.arange(0, end)
+            idx = avail[np.arange(horizon_s) % len(avail)]
+        fut = raw[idx].copy()
+        steps = raw[idx, I_SOC] - raw[np.maximum(idx - 1, 0), I_SOC]
+    fut[:, I_SOC] = raw[-1, I_SOC] + steps.cumsum()
     fut[:, I_AMBIENT] = raw[-1, I_AMBIENT]
     return fut
 
