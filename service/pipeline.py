@@ -17,6 +17,8 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+import numpy as np
+
 from packtherm.drivers.signal_map import INPUTS
 from packtherm.models.cell.excursions import GridExcursions
 from packtherm.models.cell.params import CellParameters
@@ -92,7 +94,7 @@ class Pipeline:
 
     def inputs(self, sample: Sample, dt_s: float) -> TickInputs:
         """The tick's inputs from a sample: constants where configured, accel from speed."""
-        v = [float(x) for x in sample.value]
+        v = np.asarray(sample.value, dtype=float).tolist()  # Python floats, in one call
         for name, k in _INDEX.items():
             if v[k] != v[k]:
                 self.counters.inputs_stale[name] += 1

@@ -397,7 +397,7 @@ class Estimator:
         p = self.P
         p += p.T
         p *= 0.5
-        if not np.all(np.diagonal(p) >= self._floor):
+        if not (p.diagonal() >= self._floor).all():
             self.counters["spd_repairs"] += 1
             ensure_spd(p, self._floor)
 

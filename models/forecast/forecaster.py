@@ -169,7 +169,7 @@ class Forecaster:
                 out = self._narx(self.model, sc, raw, temps, temp_now_c)
             else:
                 out = self._tecm_forward(sc, raw, temps, temp_now_c, tecm_state)
-        k = int(np.argmax(out))
+        k = int(out.argmax())
         return Forecast(
             scenario=scenario if sc is not None else "-",
             model=self.name,

@@ -23,6 +23,7 @@ peak has fallen `hysteresis_k` below it, each state held at least `min_on_s` / `
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Any
@@ -89,13 +90,20 @@ def assess(
     """(peak, seconds to the peak, seconds to the first crossing or None, cooling power W)
     of a forecast `temps_c` (t = 1..H s) that starts at `start_c` now (module docstring)."""
     t = np.asarray(temps_c, dtype=float)
-    k = int(np.argmax(t))
-    above = np.nonzero(t >= limit_c)[0]
+    k = int(t.argmax())  # ndarray methods: numpy's functions wrap these same calls
+    above = (t >= limit_c).nonzero()[0]
     crossing = int(above[0]) + 1 if above.size else None
     ceiling = limit_c if start_c is None or not start_c > limit_c else float(start_c)
-    seconds = np.arange(1, len(t) + 1, dtype=float)
-    excess_rate = np.max(np.maximum(t - ceiling, 0.0) / seconds) if len(t) else 0.0
+    excess_rate = (np.maximum(t - ceiling, 0.0) / _seconds(len(t))).max() if len(t) else 0.0
     return float(t[k]), k + 1, crossing, float(pack_thermal_mass_j_per_k * excess_rate)
+
+
+@functools.cache
+def _seconds(n: int) -> NDArray[np.float64]:
+    """1, 2, ..., n s as floats (read-only): the same horizon every tick, built once."""
+    seconds = np.arange(1, n + 1, dtype=float)
+    seconds.flags.writeable = False
+    return seconds
 
 
 class PrecoolAdvisor:
