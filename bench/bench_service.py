@@ -13,6 +13,8 @@
    bare interpreter that imports the same packages.
 4. Start to first publish: a subscriber waits; `packtherm run --log` starts; the time from
    the process start to the subscriber's first forecast, beside `python -c pass`.
+3 and 4 run as deployed (`as_deployed`: without the optional mf4 extra, which python-can
+would otherwise import with `can`).
 
 Targets: p99 tick <= 2 ms, >= 1,000 simulated s per s, RSS <= 150 MB, first publish <= 3 s.
 Writes JSON and prints a table (medians over `--repeat` runs where it says so).
@@ -106,18 +108,33 @@ def hour_log(out: Path, hours: float) -> float:
     return copies * span
 
 
+def as_deployed(work: Path) -> dict[str, str]:
+    """Environment of a gateway install (`pip install packtherm`, no extras): asammdf, which
+    the dev/test install brings with the mf4 extra and python-can imports with `can`
+    (pandas with it, ~75 MB), is made unimportable, as python-can expects it may be."""
+    shim = work / "as-deployed"
+    shim.mkdir(exist_ok=True)
+    (shim / "asammdf.py").write_text('raise ImportError("not part of a gateway install")\n')
+    return {
+        **os.environ,
+        "PYTHONPATH": os.pathsep.join(filter(None, [str(shim), os.environ.get("PYTHONPATH")])),
+    }
+
+
 def resident_memory(hours: float, work: Path) -> dict:
     log = work / "hour.log"
     seconds = hour_log(log, hours)
     cmd = [sys.executable, "-m", "packtherm.service.cli", "run", "--log", str(log), "--speed", "0",
            "--no-state", "--listen", f"tcp/127.0.0.1:{free_port()}"]  # fmt: skip
-    out = subprocess.run([sys.executable, "-c", RSS_SCRIPT, *cmd], capture_output=True, text=True)
+    env = as_deployed(work)
+    out = subprocess.run([sys.executable, "-c", RSS_SCRIPT, *cmd], capture_output=True, text=True,
+                         env=env)  # fmt: skip
     rc, kb, last = out.stdout.split(" ", 2)
     assert rc == "0", out.stdout + out.stderr
     bare = subprocess.run(
         [sys.executable, "-c", RSS_SCRIPT, sys.executable, "-c",
          "import numpy, scipy, zenoh, can, cantools, filterpy, packtherm.service.runner"],
-        capture_output=True, text=True,
+        capture_output=True, text=True, env=env,
     )  # fmt: skip
     return {
         "simulated_s": seconds,
@@ -138,7 +155,7 @@ def first_publish(repeat: int, work: Path) -> dict:
         run = subprocess.Popen(
             [sys.executable, "-m", "packtherm.service.cli", "run", "--log", str(BUNDLED_LOG),
              "--speed", "1", "--no-state", "--listen", endpoint],
-            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=as_deployed(work),
         )  # fmt: skip
         line = sub.stdout.readline()
         got = time.monotonic() - t_ref
