@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from cell_factory import dynamic_profile
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from packtherm.deploy import bundled
@@ -33,7 +33,13 @@ def truth_run(seconds=900, cooling=0.0, soc0=0.7, temp_c=25.0, seed=11):
 
 
 def spd(p):
-    return np.allclose(p, p.T, atol=0) and np.min(np.linalg.eigvalsh(p)) > 0
+    """Symmetric positive definite, judged on the correlation matrix: P's variances span
+    1e-20 to 1, so P's own smallest eigenvalue is below eigvalsh's absolute accuracy
+    (eps * |P| ~ 2e-17) and can come out -4e-18 for a matrix that factors fine."""
+    d = np.sqrt(np.diagonal(p))
+    if not (np.allclose(p, p.T, atol=0) and np.all(d > 0)):
+        return False
+    return bool(np.min(np.linalg.eigvalsh(p / np.outer(d, d))) > 0)
 
 
 # ---------------------------------------------------------------- building blocks
@@ -322,6 +328,14 @@ value = st.one_of(
 
 
 @settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow])
+@example(  # found by a random run: U_RC1's variance 2e-18 next to 0.09, P's eigvalsh -4e-18
+    ticks=[(1.0, NAN, 440.0, NAN, 0.0, 0.0), (1.0, 0.0, NAN, 13.75, 0.0, 0.0),
+           (3.21875, NAN, 440.0, NAN, 0.0, 0.0), (0.0, NAN, NAN, 10.0, 0.0, 0.0),
+           (2.0, NAN, 440.0, 39.0, 0.0, 0.0), (3.0, 0.0, 440.0, 10.0, NAN, NAN),
+           (4.0, NAN, 440.0, NAN, NAN, NAN)],
+    lag=0.0,
+    cooling=0.0,
+)  # fmt: skip
 @given(
     ticks=st.lists(
         st.tuples(
