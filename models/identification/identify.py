@@ -8,12 +8,19 @@ bilinear interpolation (`rc_tables`); the current dependence is kept as a table 
 with the Butler-Volmer shape per SOC x T; OCV(SOC, T) comes from the rested points, filled
 between them from the SOC-step discharges (`ocv_curve`), and dOCV/dT from OCV across the
 temperatures. Failed pulses are left out and their nodes filled by interpolation;
-everything that happened goes into the report (`report`).
+everything that happened goes into the report (`report`), with the protocol each log
+was found to follow (`protocol`: nothing about it is configured).
+
+The logs are fitted independently (`fit_logs`); a caller may pass a parallel `map`
+(the command line runs one process per log on a multi-core machine), which gives the
+same numbers as the serial one.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+import itertools
+import time
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,15 +31,24 @@ from ..cell.params import CellParameters
 from ..protocols.hppc_log import HppcLog
 from .arrhenius_nodes import with_arrhenius_nodes
 from .level_fit import FitSettings
-from .log_fit import fit_log
-from .ocv_curve import ocv_curve, rested_ocv
+from .log_fit import LogFits, fit_log
+from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, ocv_curve, rested_ocv
+from .protocol import detect_protocol
 from .rc_tables import butler_volmer_tables, grid_axes, rc_tables
 from .report import Capacity, RcResult, build_report
 from .segments import IdentificationError
 
-__all__ = ["CURRENT_DEPENDENCES", "Identification", "IdentificationError", "identify_cell"]
+__all__ = [
+    "CURRENT_DEPENDENCES",
+    "OCV_METHODS",
+    "Identification",
+    "IdentificationError",
+    "fit_logs",
+    "identify_cell",
+]
 
 CURRENT_DEPENDENCES = ("butler_volmer", "table")
+MapFn = Callable[..., Iterable[Any]]  # as the builtin map(function, *iterables)
 
 
 @dataclass
@@ -43,6 +59,19 @@ class Identification:
     report: dict[str, Any]
 
 
+def fit_logs(logs: Sequence[HppcLog], settings: FitSettings, map_fn: MapFn = map) -> list[LogFits]:
+    """Each log fitted on its own (`log_fit.fit_log`), through `map_fn` (e.g. a process
+    pool's map); BLAS limited to one thread in whichever process fits."""
+    return list(map_fn(_fit_one, logs, itertools.repeat(settings, len(logs))))
+
+
+def _fit_one(log: HppcLog, settings: FitSettings) -> LogFits:
+    # thousands of small least-squares problems: BLAS threads only contend (on a loaded
+    # 2-core machine one temperature took 80 s with OpenBLAS's default threads, 20 s with one)
+    with threadpool_limits(limits=1, user_api="blas"):
+        return fit_log(log, settings)
+
+
 def identify_cell(
     logs: Sequence[HppcLog],
     base: CellParameters,
@@ -51,30 +80,40 @@ def identify_cell(
     name: str = "identified",
     metadata: Mapping[str, Any] | None = None,
     ocv_tests: Sequence[HppcLog] = (),
+    ocv_method: str = DEFAULT_OCV_METHOD,
+    map_fn: MapFn = map,
 ) -> Identification:
     """Identify a cell from HPPC logs; `base` supplies what HPPC cannot (mass, heat
     capacity, voltage limits, nominal voltage). `ocv_tests` (low-rate discharge then
     charge, `protocols.ocv_test`) give OCV(SOC) at their temperatures instead of the
-    SOC-step fill; each must be at one of the HPPC logs' ambient temperatures."""
+    SOC-step fill; each must be at one of the HPPC logs' ambient temperatures.
+    `ocv_method` sets the OCV between the rested points (`ocv_curve.OCV_METHODS`);
+    `map_fn` maps the per-log fits (`fit_logs`)."""
     if current_dependence not in CURRENT_DEPENDENCES:
         raise ValueError(f"current_dependence must be one of {', '.join(CURRENT_DEPENDENCES)}")
-    # thousands of small least-squares problems: BLAS threads only contend (on a loaded
-    # 2-core machine one temperature took 80 s with OpenBLAS's default threads, 20 s with one)
+    if ocv_method not in OCV_METHODS:
+        raise ValueError(f"ocv_method must be one of {', '.join(OCV_METHODS)}")
+    settings = settings or FitSettings()
+    t0 = time.perf_counter()
+    per_log = fit_logs(logs, settings, map_fn)
+    t1 = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):
-        return _identify(logs, base, current_dependence, settings or FitSettings(), name,
-                         metadata, ocv_tests)  # fmt: skip
+        result = _identify(logs, per_log, base, current_dependence, name, metadata, ocv_tests,
+                           ocv_method)  # fmt: skip
+    result.report["timing"] = {"fit_logs_s": t1 - t0, "tables_ocv_s": time.perf_counter() - t1}
+    return result
 
 
 def _identify(
     logs: Sequence[HppcLog],
+    per_log: list[LogFits],
     base: CellParameters,
     current_dependence: str,
-    settings: FitSettings,
     name: str,
     metadata: Mapping[str, Any] | None,
     ocv_tests: Sequence[HppcLog],
+    ocv_method: str,
 ) -> Identification:
-    per_log = [fit_log(log, settings) for log in logs]
     axes = grid_axes(per_log)
     tables, filled_nodes = rc_tables(axes)
     bv, bv_residual = ({}, {})
@@ -101,8 +140,9 @@ def _identify(
     # the SOC-step fill removes the overpotential of the TECM identified so far
     provisional = make_cell(axes.soc, axes.temp_c, rested.nodes_v, rested.docv_dt_v_per_k, {})
     lookup = lambda s, t, i: provisional.rc_at_many(s, t, i)[0]  # noqa: E731
-    curve = ocv_curve(per_log, axes, rested, lookup, ocv_tests)
+    curve = ocv_curve(per_log, axes, rested, lookup, ocv_tests, ocv_method)
     report = build_report(per_log, axes, rc, rested, curve, capacity, current_dependence)
+    report["protocol"] = {pl.log.name: detect_protocol(pl, capacity.ah) for pl in per_log}
     meta = dict(metadata or {})
     meta.setdefault("identification", report["summary"])
     cell = make_cell(

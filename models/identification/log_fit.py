@@ -12,9 +12,10 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ..protocols.hppc_log import HppcLog
 from .level_fit import (
@@ -26,12 +27,14 @@ from .level_fit import (
     history_profile,
     relaxation_is_informative,
 )
+from .protocol import sample_period_s, thin_for_fit
 from .segments import IdentificationError, Level, Run, find_levels, segment_runs
 
 
 @dataclass
 class LogFits:
-    """One log's levels and their fits."""
+    """One log's levels and their fits (`log` is the log the fits saw: thinned if it was
+    sampled faster than 1 Hz, `rows` its rows in the original, None for all)."""
 
     log: HppcLog
     temp_c: float  # grid temperature (the log's ambient)
@@ -39,6 +42,14 @@ class LogFits:
     fits: list[LevelFit]
     loads: list[Run]
     skipped: list[str]
+    runs: list[Run] = field(default_factory=list)
+    rows: NDArray[np.int64] | None = None
+    samples: int = 0  # in the original log
+    sample_s: float = 0.0  # the original log's sampling period
+
+    def data_row(self, index: int) -> int:
+        """The CSV row (header = 1) of sample `index` of `log`."""
+        return int(index if self.rows is None else self.rows[index]) + 2
 
 
 def check_finite(log: HppcLog) -> None:
@@ -51,7 +62,9 @@ def check_finite(log: HppcLog) -> None:
 def fit_log(log: HppcLog, settings: FitSettings) -> LogFits:
     """Segment the log and fit its levels (module docstring); errors name the log."""
     check_finite(log)
+    samples, sample_s = len(log.time_s), sample_period_s(log.time_s)
     try:
+        log, rows = thin_for_fit(log, settings.pulse_max_s)
         runs = segment_runs(log.time_s, log.current_a, settings.pulse_max_s)
     except IdentificationError as exc:
         raise IdentificationError(f"{log.name}: {exc}") from None
@@ -59,7 +72,8 @@ def fit_log(log: HppcLog, settings: FitSettings) -> LogFits:
         raise IdentificationError(
             f"{log.name}: column current_a: no rests (|current| never falls to zero)"
         )
-    levels, skipped = find_levels(runs)
+    row_of = (lambda n: n + 2) if rows is None else (lambda n: int(rows[n]) + 2)
+    levels, skipped = find_levels(runs, row_of)
     if not levels:
         raise IdentificationError(
             f"{log.name}: column current_a: no pulses (no current step of at most "
@@ -108,4 +122,5 @@ def fit_log(log: HppcLog, settings: FitSettings) -> LogFits:
             )
     ambient = round(float(np.median(log.ambient_c)), 1)
     loads = [r for r in runs if r.kind == "load"]
-    return LogFits(log, ambient, levels, [fits[k] for k in range(len(levels))], loads, skipped)
+    return LogFits(log, ambient, levels, [fits[k] for k in range(len(levels))], loads, skipped,
+                   runs, rows, samples, sample_s)  # fmt: skip

@@ -3,9 +3,22 @@
 - Rested points: each level's rested OCV (its relaxation's asymptote), regressed on the
   cell's temperature at rest per SOC node (an insulated test warms the cell by ~10 K)
   and evaluated at the grid temperatures; their slope across temperature is dOCV/dT.
-- Between them, the 1C SOC steps as pseudo-OCV tests (`ocv.pseudo_ocv`): the measured
-  voltage plus the overpotential the provisional TECM predicts, tied to the rested points
-  at both ends. LFP's OCV has staging steps of several mV between 10 % points.
+- Between them, one of `OCV_METHODS` (`method`):
+  * `hybrid` (the default): a shape-preserving (PCHIP, monotone) interpolation of the
+    rested points, except in the SOC intervals where the SOC-step pseudo-OCV departs
+    from it by more than `HYBRID_DEPARTURE_V`: there the rested points cannot describe
+    the curve (LFP's steep rise into full charge, graphite's staging step near empty, or
+    steps so coarse that a staging step falls between two points) and the SOC step sets it;
+  * `pchip`: the shape-preserving interpolation everywhere;
+  * `linear`: the chord between rested points;
+  * `soc-steps`: the SOC-step pseudo-OCV everywhere between two fitted levels.
+  The SOC-step pseudo-OCV (`ocv.pseudo_ocv`) is the measured voltage of the SOC step plus
+  the overpotential the provisional TECM predicts, tied to the rested points at both ends.
+  It carries the step's dynamic error into the rested curve: a 1C step's overpotential
+  is not the 2-RC model's where the OCV's slope changes (the electrodes' surface lags
+  their bulk by ~1-2 % SOC), 2-5 mV between rested points on the physics cell, where the
+  shape-preserving interpolation of exact rested points is within 0.2-2.4 mV; at the steep
+  ends it is the other way round (tens to hundreds of mV). See the README's accuracy notes.
 - A low-rate OCV test at a grid temperature replaces both inside its SOC range
   (`ocv.sweep_ocv`: the mean of its discharge and charge voltage).
 """
@@ -18,6 +31,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy.interpolate import PchipInterpolator
 
 from ..protocols.hppc_log import HppcLog
 from .log_fit import LogFits, check_finite
@@ -27,6 +41,10 @@ from .segments import IdentificationError
 
 Points = dict[float, list[tuple[float, float]]]  # grid temperature -> [(SOC, OCV)]
 NEAR_LEVEL_SOC = 0.003  # a fill point this close to a rested level adds no axis node
+OCV_METHODS = ("hybrid", "pchip", "linear", "soc-steps")
+DEFAULT_OCV_METHOD = "hybrid"
+HYBRID_DEPARTURE_V = 5e-3  # a SOC step departing further from the interpolation sets it
+CURVE_STEP_SOC = 0.01  # an interpolated curve is written every 1 % SOC
 
 
 @dataclass(frozen=True)
@@ -49,6 +67,8 @@ class OcvCurve:
     docv_note: str
     fill: Points  # points from the SOC steps (empty where an OCV test replaced them)
     sweeps: dict[float, dict[str, Any]]  # OCV tests by grid temperature
+    method: str = DEFAULT_OCV_METHOD
+    intervals: dict[float, list[dict[str, Any]]] | None = None  # what set each interval
 
 
 def rested_ocv(per_log: Sequence[LogFits], axes: GridAxes) -> RestedOcv:
@@ -72,16 +92,24 @@ def ocv_curve(
     rested: RestedOcv,
     rc: RcLookup,
     ocv_tests: Sequence[HppcLog] = (),
+    method: str = DEFAULT_OCV_METHOD,
 ) -> OcvCurve:
-    """OCV from the rested points, the SOC-step fill (through the provisional TECM's
-    `rc`) and the OCV tests; dOCV/dT from the rested points unless every temperature has
-    an OCV test."""
-    fill = _soc_step_fill(per_log, axes, rc)
+    """OCV from the rested points, between them by `method` (module docstring; the
+    SOC-step fill runs through the provisional TECM's `rc`), and the OCV tests; dOCV/dT
+    from the rested points unless every temperature has an OCV test."""
+    if method not in OCV_METHODS:
+        raise ValueError(f"OCV method must be one of {', '.join(OCV_METHODS)}, got {method!r}")
+    steps = _soc_step_fill(per_log, axes, rc) if method in ("hybrid", "soc-steps") else None
+    between, intervals = _between_rested(axes, rested, steps, method)
+    fill = {t: list(pts) for t, pts in between.items()}
     fill_socs = {round(s, 4) for pts in fill.values() for s, _ in pts}
     sweeps = ocv_test_sweeps(ocv_tests, axes.temp_c, rested.points)
     for t, sw in sweeps.items():
         fill[t] = []
         fill_socs |= {round(float(s), 4) for s in sw["soc"]}
+        for row in intervals[t]:
+            if row["soc"][0] >= sw["soc"][0] - 1e-6 and row["soc"][1] <= sw["soc"][-1] + 1e-6:
+                row["set_by"] = "OCV test"
     near_level = lambda s: np.min(np.abs(axes.soc - s)) < NEAR_LEVEL_SOC  # noqa: E731
     axis = np.array(sorted(set(axes.soc.tolist()) | {s for s in fill_socs if not near_level(s)}))
     points = {t: rested.points[t] + fill[t] for t in rested.points}
@@ -104,7 +132,51 @@ def ocv_curve(
             if n_temps > 1
             else "one temperature only: dOCV/dT set to 0 (not identifiable)"
         )
-    return OcvCurve(axis, temps, ocv_v, docv, note, fill, sweeps)
+    set_by_steps = {t: [] for t in fill} if steps is None else {
+        t: [p for p in fill[t] if any(r["set_by"] == "SOC step" and r["soc"][0] < p[0] < r["soc"][1]
+                                      for r in intervals[t])]
+        for t in fill
+    }  # fmt: skip
+    return OcvCurve(axis, temps, ocv_v, docv, note, set_by_steps, sweeps, method, intervals)
+
+
+def _between_rested(
+    axes: GridAxes, rested: RestedOcv, steps: Points | None, method: str
+) -> tuple[Points, dict[float, list[dict[str, Any]]]]:
+    """Points between the rested ones per grid temperature, and per SOC interval between
+    two rested levels what set it (and how far the SOC step departs from the
+    shape-preserving interpolation there)."""
+    soc = axes.soc
+    out: Points = {}
+    intervals: dict[float, list[dict[str, Any]]] = {}
+    for b, temp in enumerate(axes.temp_c):
+        t = float(temp)
+        nodes = rested.nodes_v[:, b]
+        curve = PchipInterpolator(soc, nodes) if len(soc) > 1 else None
+        stepped = sorted(steps[t]) if steps is not None else []
+        out[t], intervals[t] = [], []
+        for a in range(len(soc) - 1):
+            lo, hi = float(soc[a]), float(soc[a + 1])
+            pts = [(s, v) for s, v in stepped if lo < s < hi]
+            grid = np.round(np.arange(np.ceil(lo / CURVE_STEP_SOC + 1e-6),
+                                      np.floor(hi / CURVE_STEP_SOC - 1e-6) + 1) * CURVE_STEP_SOC, 6)  # fmt: skip
+            interp = [(float(s), float(curve(s))) for s in grid] if curve is not None else []
+            departure = (
+                max(abs(v - float(curve(s))) for s, v in pts) if pts and curve is not None else None
+            )
+            if method == "soc-steps" or (
+                method == "hybrid" and departure is not None and departure > HYBRID_DEPARTURE_V
+            ):
+                chosen, what = (pts, "SOC step") if pts else ([], "chord of the rested points")
+            elif method in ("pchip", "hybrid"):
+                chosen, what = interp, "shape-preserving interpolation of the rested points"
+            else:
+                chosen, what = [], "chord of the rested points"
+            out[t] += chosen
+            intervals[t].append(
+                {"soc": [lo, hi], "set_by": what, "soc_step_departure_v": departure}
+            )
+    return out, intervals
 
 
 def _soc_step_fill(per_log: Sequence[LogFits], axes: GridAxes, rc: RcLookup) -> Points:

@@ -80,6 +80,8 @@ def build_report(
         "filled_nodes": rc.filled_nodes,
         "butler_volmer_max_rel_residual": rc.butler_volmer_residual,
         "ocv": {
+            "method": ocv.method,
+            "set_by": {str(t): rows for t, rows in (ocv.intervals or {}).items()},
             "rested": {str(t): sorted(v) for t, v in rested.points.items()},
             "rested_temperature_note": "rested OCV regressed on the cell temperature at rest "
             "and evaluated at the grid temperatures",
@@ -101,7 +103,7 @@ def _pulse_rows(axes: GridAxes) -> list[dict[str, Any]]:
         row.pop("index")
         row.update(
             file=pl.log.name,
-            data_row=p.index + 2,
+            data_row=pl.data_row(p.index),
             current_class_a=float(axes.current_a[axes.current_class(p)]),
         )
         row["status"] = "ok" if p.ok else "failed (filled by interpolation)"

@@ -10,6 +10,7 @@ last at rest before that load, which is the history the level fit simulates.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -91,8 +92,11 @@ def segment_runs(
     return runs
 
 
-def find_levels(runs: list[Run]) -> tuple[list[Level], list[str]]:
-    """Group runs into levels; pulses without a rest after them are listed as skipped."""
+def find_levels(
+    runs: list[Run], row_of: Callable[[int], int] = lambda n: n + 2
+) -> tuple[list[Level], list[str]]:
+    """Group runs into levels; pulses without a rest after them are listed as skipped
+    (`row_of`: the data row of a sample, for the message)."""
     levels: list[Level] = []
     skipped: list[str] = []
     relax: Run | None = None
@@ -105,7 +109,7 @@ def find_levels(runs: list[Run]) -> tuple[list[Level], list[str]]:
             if nxt is not None and nxt.kind == "rest":
                 group.append((run, nxt))
             else:
-                skipped.append(f"pulse at data row {run.start + 2} has no rest after it")
+                skipped.append(f"pulse at data row {row_of(run.start)} has no rest after it")
         elif run.kind == "rest":
             if group and group[-1][1] is run:
                 continue

@@ -24,17 +24,18 @@ def synthesize_hppc(
     ambient_c: float,
     protocol: HppcProtocol | None = None,
     cooling_w_per_k: float = 0.0,
-    dt_s: float = 1.0,
+    dt_s: float | None = None,
 ) -> dict[str, NDArray[np.float64]]:
     """HPPC log (columns of the HPPC CSV) of `cell` at `ambient_c` under `protocol`.
 
     `cooling_w_per_k` is the chamber's hA per cell; a large value holds the cell at the
-    ambient temperature (an ideal thermostat), 0 is insulated.
+    ambient temperature (an ideal thermostat), 0 is insulated. `dt_s` is the logging
+    period (default the protocol's).
     """
     protocol = protocol or HppcProtocol()
     return synthesize_log(
         cell, protocol.segments(cell.capacity_ah), ambient_c, protocol.start_soc,
-        cooling_w_per_k, dt_s,
+        cooling_w_per_k, protocol.sample_s if dt_s is None else dt_s,
     )  # fmt: skip
 
 

@@ -25,6 +25,7 @@ from .parameters import CAPACITY_AH, VOLTAGE_MIN_V, parameter_values
 MODEL_KINDS = ("DFN", "SPMe")
 DEFAULT_MODEL = "DFN"
 RTOL, ATOL = 1e-6, 1e-6
+STOPS = ("samples", "steps")  # where the solver stops: every sample, or the current's steps
 
 
 def make_model(kind: str = DEFAULT_MODEL) -> Any:
@@ -88,13 +89,18 @@ def run_profile(
     initial_soc: float = 1.0,
     initial_temp_c: float | None = None,
     kind: str = DEFAULT_MODEL,
+    stops: str = "samples",
 ) -> ReferenceRun:
     """Run the physics cell on a sampled current profile, linear between samples.
 
-    Every sample time is a solver stop point (IDAKLU treats t_eval as discontinuities),
-    so a current step given as two samples 1 ms apart is resolved exactly instead of
-    being stepped over. Ambient may be a scalar or a per-sample array (degC). Raises
-    ValueError on bad arrays, RuntimeError if the cell leaves its physical range.
+    With `stops="samples"` every sample time is a solver stop point (IDAKLU treats t_eval
+    as discontinuities), so a current step given as two samples 1 ms apart is resolved
+    exactly instead of being stepped over. `stops="steps"` stops only at the samples
+    where the current changes (the first and last too) and interpolates the solution at
+    the others (IDAKLU's t_interp): the same steps are resolved, a 10 Hz log solves ~30x
+    faster, and the voltage is within 0.002 mV of every-sample stops (1 h of HPPC pulses
+    at 10 Hz). Ambient may be a scalar or a per-sample array (degC). Raises ValueError on
+    bad arrays, RuntimeError if the cell leaves its physical range.
     """
     import pybamm
 
@@ -108,10 +114,20 @@ def run_profile(
         raise ValueError("time_s must be strictly increasing")
     if not 0.0 <= initial_soc <= 1.0:
         raise ValueError(f"initial_soc must be in [0, 1], got {initial_soc!r}")
+    if stops not in STOPS:
+        raise ValueError(f"stops must be one of {STOPS}, got {stops!r}")
     tr = t - t[0]
+    at = np.ones(t.shape, dtype=bool)
+    if stops == "steps":
+        # between two changes the current is constant: those knots are the whole profile
+        # (a current interpolant on every 10 Hz sample made the solve ~20x slower)
+        changes = np.diff(i) != 0
+        at[1:-1] = changes[1:] | changes[:-1]
     amb = np.broadcast_to(np.asarray(ambient_c, dtype=float), t.shape).astype(float)
     pv = parameter_values(float(amb[0]), cooling_w_per_k, initial_temp_c)
-    pv["Current function [A]"] = pybamm.Interpolant(tr, i, pybamm.t, interpolator="linear")
+    pv["Current function [A]"] = pybamm.Interpolant(
+        tr[at], i[at], pybamm.t, interpolator="linear"
+    )
     if np.ptp(amb) > 0:
         amb_k = amb + KELVIN
         pv["Ambient temperature [K]"] = lambda y, z, tt: pybamm.Interpolant(
@@ -127,7 +143,7 @@ def run_profile(
     solver = pybamm.IDAKLUSolver(rtol=RTOL, atol=ATOL, output_variables=outputs)
     sim = make_simulation(kind, pv, solver=solver)
     try:
-        sol = sim.solve(t_eval=tr, t_interp=tr, initial_soc=initial_soc)
+        sol = sim.solve(t_eval=tr[at], t_interp=tr, initial_soc=initial_soc)
     except pybamm.SolverError as exc:
         raise RuntimeError(f"PyBaMM's solver failed ({exc})") from None
     if sol.t[-1] < tr[-1] - 1e-9:
@@ -154,19 +170,23 @@ def run_hppc(
     cooling_w_per_k: float = 0.0,
     kind: str = DEFAULT_MODEL,
     protocol: Any = None,
+    stops: str = "samples",
 ) -> ReferenceRun:
-    """The shared HPPC protocol (`packtherm.models.protocols.hppc`) on the physics cell.
+    """An HPPC protocol (`packtherm.models.protocols.hppc`, default packtherm's own) on the
+    physics cell.
 
     From a rested cell at the protocol's start SOC (just below full charge, SOC 1 = OCV
-    3.65 V) at the ambient temperature, sampled at 1 s with every current step kept sharp
-    (two samples 1 ms apart, both stop points).
+    3.65 V, or the full cell itself) at the ambient temperature, sampled at the protocol's
+    logging period with every current step kept sharp (two samples 1 ms apart, both stop
+    points; `stops` as in `run_profile`).
     """
     from ..protocols.hppc import HppcProtocol
-    from ..protocols.schedule import sample_schedule
 
     proto = HppcProtocol() if protocol is None else protocol
-    time_s, current_a, _ = sample_schedule(proto.segments(CAPACITY_AH))
-    return run_profile(time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind)
+    time_s, current_a, _ = proto.sample(CAPACITY_AH)
+    return run_profile(
+        time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind, stops
+    )
 
 
 def run_ocv_test(

@@ -14,6 +14,9 @@ import datetime as dt
 import hashlib
 import json
 import math
+import os
+import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
 
@@ -28,10 +31,12 @@ from packtherm.models.cell.params import (
     save_cell_parameters,
 )
 from packtherm.models.identification.identify import (
+    OCV_METHODS,
     Identification,
     IdentificationError,
     identify_cell,
 )
+from packtherm.models.identification.ocv_curve import DEFAULT_OCV_METHOD
 from packtherm.models.protocols.hppc_log import HppcLog
 
 from ..errors import UserError
@@ -70,11 +75,27 @@ def register(sub: argparse._SubParsersAction) -> None:
         help="low-rate pseudo-OCV tests (packtherm reference ocv; HPPC CSV format), one per "
         "ambient: OCV(SOC) at that temperature is the mean of their discharge and charge voltage",
     )
+    p.add_argument(
+        "--ocv-method",
+        choices=OCV_METHODS,
+        default=DEFAULT_OCV_METHOD,
+        help="OCV between the rested points (default hybrid: a shape-preserving interpolation, "
+        "the SOC steps' pseudo-OCV where the interpolation cannot describe the curve)",
+    )
+    p.add_argument(
+        "--jobs",
+        type=int,
+        metavar="N",
+        help="processes fitting the logs (default: one per log, at most one per CPU)",
+    )
     p.add_argument("--name", help="name written into the file (default: the output's stem)")
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.jobs is not None and args.jobs < 1:
+        raise UserError(f"--jobs must be at least 1, got {args.jobs}")
+    t0 = time.perf_counter()
     base = load_cell_parameters(args.base or bundled(DEFAULT_BASE))
     logs, ocv_tests = [], []
     for paths, into in ((args.hppc, logs), (args.ocv_test, ocv_tests)):
@@ -89,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
         + " ".join(args.hppc)
         + f" --out {args.out}"
         + f" --current-dependence {args.current_dependence}"
+        + (f" --ocv-method {args.ocv_method}" if args.ocv_method != DEFAULT_OCV_METHOD else "")
         + (f" --base {args.base}" if args.base else "")
         + (" --ocv-test " + " ".join(args.ocv_test) if args.ocv_test else ""),
         "data": [
@@ -101,25 +123,31 @@ def run(args: argparse.Namespace) -> int:
         f"mass, heat capacity and voltage limits from {args.base or DEFAULT_BASE}.",
         "provenance": provenance,
     }
+    t_read = time.perf_counter() - t0
+    jobs = args.jobs or min(len(logs), os.cpu_count() or 1)
     try:
-        result = identify_cell(
-            logs,
-            base,
-            args.current_dependence,
-            name=args.name or out.stem,
-            metadata=meta,
-            ocv_tests=ocv_tests,
-        )
+        if jobs > 1 and len(logs) > 1:
+            with ProcessPoolExecutor(max_workers=min(jobs, len(logs))) as pool:
+                result = _identify(args, logs, base, meta, ocv_tests, out, pool.map)
+        else:
+            result = _identify(args, logs, base, meta, ocv_tests, out, map)
     except IdentificationError as exc:
         raise UserError(str(exc)) from None
     save_cell_parameters(result.cell, out)
+    timing = result.report["timing"]
+    timing.update(read_s=t_read, processes=min(jobs, len(logs)))
+    timing["total_s"] = time.perf_counter() - t0
     s = result.report["summary"]
     print(
         f"wrote {out}: {len(result.cell.soc_axis)} SOC x {len(result.cell.temp_axis_c)} T x "
         f"{len(result.cell.current_axis_a)} I, {s['pulses']} pulses "
         f"({s['pulses_failed']} failed, filled), min R^2 {s['min_r_squared']:.6f}, "
-        f"max RMSE {s['max_rmse_v'] * 1e3:.3f} mV, capacity {s['capacity_ah']:.3f} Ah"
+        f"max RMSE {s['max_rmse_v'] * 1e3:.3f} mV, capacity {s['capacity_ah']:.3f} Ah; "
+        f"{timing['total_s']:.1f} s ({timing['processes']} process"
+        f"{'es' if timing['processes'] > 1 else ''})"
     )
+    for name, proto in result.report["protocol"].items():
+        print(f"  {name}: {_protocol_line(proto)}")
     for temp, t in result.report["ocv"]["ocv_tests"].items():
         print(
             f"  OCV test {t['file']} at {float(temp):g} degC: SOC {t['soc_range'][0]:.2f}-"
@@ -131,6 +159,33 @@ def run(args: argparse.Namespace) -> int:
         write_report(result, Path(args.report), provenance)
         print(f"report in {args.report}")
     return 0
+
+
+def _identify(args, logs, base, meta, ocv_tests, out, map_fn) -> Identification:
+    return identify_cell(
+        logs,
+        base,
+        args.current_dependence,
+        name=args.name or out.stem,
+        metadata=meta,
+        ocv_tests=ocv_tests,
+        ocv_method=args.ocv_method,
+        map_fn=map_fn,
+    )
+
+
+def _protocol_line(p: dict[str, Any]) -> str:
+    """One line on the protocol a log was found to follow."""
+    rates = lambda xs: "/".join(f"{x:g}" for x in xs) or "none"  # noqa: E731
+    num = lambda x, f="g": "-" if x is None else format(x, f)  # noqa: E731
+    return (
+        f"starts with {p['starts_with']}; {p['levels']} levels, SOC step "
+        f"{num(p['soc_step'], '.3f')}; pulses {num(p['pulse_s'])} s (discharge "
+        f"{rates(p['discharge_pulse_c_rates'])}C, charge {rates(p['charge_pulse_c_rates'])}C), "
+        f"rests {num(p['pulse_rest_s'])} s, relaxations {num(p['relaxation_s'])} s, SOC steps "
+        f"at {rates(p['soc_step_c_rates'])}C; logged every {num(p['sample_s'])} s"
+        + (f" ({p['thinned']})" if p["thinned"] else "")
+    )
 
 
 def _sha256(path: Path) -> str:
