@@ -21,6 +21,11 @@ from numpy.typing import NDArray
 
 from ..cell.exact_steps import rc_scan
 
+# A relative slope's factor (1 + slope * x) is held above this: a trial point of the
+# solver with a steep slope over a wide range (30 s 4C pulses move SOC by 3 %) would
+# otherwise give a time constant of zero or below and the scan's exponentials overflow.
+FACTOR_FLOOR = 1e-3
+
 # Level parameters a problem may leave out, and their value when it does.
 SLOPE_DEFAULTS: Mapping[str, float] = dict.fromkeys(
     ("k_below", "k_above", "beta1", "beta2", "gamma", "theta", "alpha", "alpha2", "alpha0"), 0.0
@@ -86,21 +91,19 @@ class LevelProblem:
         ocv = d["ocv0"] + km * np.minimum(sr, 0.0) + kp * np.maximum(sr, 0.0) + th * self.temp_idx
         c, s_step = self.pulse_of_step, self.s_step
         t1r, t2r = d["tau1r"], d["tau2r"]
-        ft = 1.0 + al * self.temp_step  # temperature factor of each step
+        ft = _factor(al, self.temp_step)  # temperature factor of each step
+        ft_mid = _factor(al, self.t_mid_step)
         tau1 = ft * np.where(
             self.rest,
-            t1r * (1.0 + d["beta1"] * s_step),
-            pp[c, 1] * _linear(d["beta1"], s_step, self.s_mid_step) / (1.0 + al * self.t_mid_step),
+            t1r * _factor(d["beta1"], s_step),
+            pp[c, 1] * _linear(d["beta1"], s_step, self.s_mid_step) / ft_mid,
         )
         r1 = np.where(
             self.rest,
             0.0,
-            pp[c, 0]
-            * _linear(d["gamma"], s_step, self.s_mid_step)
-            * ft
-            / (1.0 + al * self.t_mid_step),
+            pp[c, 0] * _linear(d["gamma"], s_step, self.s_mid_step) * ft / ft_mid,
         )
-        tau2 = t2r * (1.0 + d["beta2"] * s_step) * (1.0 + d["alpha2"] * self.temp_step)
+        tau2 = t2r * _factor(d["beta2"], s_step) * _factor(d["alpha2"], self.temp_step)
         r2 = np.where(self.rest, 0.0, tau2 / d["c2"])
         u1 = rc_scan(d["u10"], self.i0, self.i1, r1, tau1, self.dt)
         u2 = rc_scan(self._u2_entering(d), self.i0, self.i1, r2, tau2, self.dt)
@@ -118,13 +121,18 @@ class LevelProblem:
         if h is None:
             return d["u20"]
         t2r = d["tau2r"]
-        l_ft = 1.0 + d["alpha2"] * h.d_temp
+        l_ft = _factor(d["alpha2"], h.d_temp)
         r2_h = ((1.0 - h.weight) * (t2r / d["c2"]) + h.weight * h.r2_above_ohm) * l_ft
         tau2_h = ((1.0 - h.weight) * t2r + h.weight * h.tau2_above_s) * l_ft
         return rc_scan(0.0, h.i0, h.i1, r2_h, tau2_h, h.dt)[-1]
 
 
+def _factor(slope: float, x):
+    """1 + slope * x, held above `FACTOR_FLOOR`."""
+    return np.maximum(1.0 + slope * x, FACTOR_FLOOR)
+
+
 def _linear(slope: float, s, s_ref):
     """f(s)/f(s_ref) for f = 1 + slope * s linear in SOC (s relative to the rested SOC):
     a parameter known at s_ref, following the level's common relative SOC slope."""
-    return (1.0 + slope * s) / (1.0 + slope * s_ref)
+    return _factor(slope, s) / _factor(slope, s_ref)

@@ -35,7 +35,10 @@ def sample_schedule(
 
     Returns (time_s, current_a, segment_index). Each segment boundary appears twice, once
     with the old and once with the new current, 1 ms apart, so a linear-hold model sees a
-    step (as a lab logger sampling fast around the edge would) rather than a ramp.
+    step (as a lab logger sampling fast around the edge would) rather than a ramp. A
+    regular sample within 1.5 ms of the boundary gives way to it (a segment lasting a
+    whole number of periods would otherwise end with a sample a rounding error before
+    the next one's first, the same time in a CSV).
     """
     edges = segment_edges_s(segments)
     times: list[NDArray[np.float64]] = []
@@ -44,7 +47,7 @@ def sample_schedule(
     for k, seg in enumerate(segments):
         start, end = edges[k], edges[k + 1]
         t = np.arange(start, end, dt_s)
-        t = np.concatenate([t, [end - 1e-3]]) if end - t[-1] > 1e-3 else t
+        t = np.concatenate([t[t < end - 1.5e-3], [end - 1e-3]])
         times.append(t)
         currents.append(np.full(len(t), seg.current_a))
         index.append(np.full(len(t), k, dtype=np.int64))
