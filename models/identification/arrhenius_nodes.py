@@ -21,6 +21,16 @@ from ..cell.params import CellParameters
 from ..units import KELVIN
 
 DEFAULT_STEP_K = 2.5
+DECIMALS = 9  # parameters are written to 1e-9 (ohm, farad, ampere)
+
+
+def round_kept_positive(values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """`values` rounded to `DECIMALS`, a positive value that would round to zero kept at
+    the smallest written step (a slow branch that vanished can have R2 below 1e-9 ohm,
+    and a zero is not a valid parameter)."""
+    v = np.asarray(values, dtype=float)
+    out = np.round(v, DECIMALS)
+    return np.where((v > 0) & (out <= 0), 10.0**-DECIMALS, out)
 
 
 def dense_axis(temps_c: NDArray[np.float64], step_k: float = DEFAULT_STEP_K) -> NDArray[np.float64]:
@@ -57,8 +67,11 @@ def with_arrhenius_nodes(cell: CellParameters, step_k: float = DEFAULT_STEP_K) -
     if len(temps) < 2:
         return cell
     dense = dense_axis(temps, step_k)
-    tables = {k: np.round(arrhenius_interp(temps, v, 1, dense), 9) for k, v in cell.tables.items()}
+    tables = {
+        k: round_kept_positive(arrhenius_interp(temps, v, 1, dense)) for k, v in cell.tables.items()
+    }
     bv = {
-        k: np.round(arrhenius_interp(temps, v, 1, dense), 9) for k, v in cell.butler_volmer.items()
+        k: round_kept_positive(arrhenius_interp(temps, v, 1, dense))
+        for k, v in cell.butler_volmer.items()
     }
     return dataclasses.replace(cell, temp_axis_c=dense, tables=tables, butler_volmer=bv)

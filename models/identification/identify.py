@@ -29,7 +29,7 @@ from threadpoolctl import threadpool_limits
 
 from ..cell.params import CellParameters
 from ..protocols.hppc_log import HppcLog
-from .arrhenius_nodes import with_arrhenius_nodes
+from .arrhenius_nodes import round_kept_positive, with_arrhenius_nodes
 from .level_fit import FitSettings
 from .log_fit import LogFits, fit_log
 from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, ocv_curve, rested_ocv
@@ -131,8 +131,8 @@ def _identify(
             mass_kg=base.mass_kg, specific_heat_j_per_kgk=base.specific_heat_j_per_kgk,
             soc_axis=axes.soc, temp_axis_c=axes.temp_c, current_axis_a=axes.current_a,
             current_dependence=current_dependence,
-            tables={k: np.round(v, 9) for k, v in rc.tables.items()},
-            butler_volmer={k: np.round(v, 9) for k, v in rc.butler_volmer.items()},
+            tables={k: round_kept_positive(v) for k, v in rc.tables.items()},
+            butler_volmer={k: round_kept_positive(v) for k, v in rc.butler_volmer.items()},
             ocv_soc_axis=ocv_axis, ocv_temp_axis_c=ocv_temps, ocv_v=ocv_v,
             docv_dt_v_per_k=docv, metadata=dict(meta),
         )  # fmt: skip
