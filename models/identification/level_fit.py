@@ -51,6 +51,10 @@ from .param_vector import ParameterVector
 from .segments import IdentificationError, Level
 
 VANISHED_R2_FRACTION = 0.01  # R2 below this fraction of R0: the slow branch is absent
+CURVATURE_SOC = 0.025  # pulses moving SOC further from s0 add the OCV's curvature there
+# a level fit converges within ~3 evaluations per parameter (at most 88 for 29 parameters
+# on packtherm's protocol); one that has not after 15 will not, and took half a minute
+MAX_NFEV_PER_PARAMETER = 15
 
 
 class LogArrays(NamedTuple):
@@ -125,13 +129,19 @@ class LevelFit:
     pulses: list[PulseFit]
     k_below_v: float = 0.0  # local OCV slope below soc0 (V per unit SOC)
     k_above_v: float = 0.0
+    q_below_v: float = 0.0  # and curvature (V per unit SOC^2), where the pulses reach far
+    q_above_v: float = 0.0
     problems: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
 
     def ocv_near(self, soc: float) -> float:
         """The level's local OCV model at `soc` (meaningful within its pulses' SOC range)."""
         ds = soc - self.soc0
-        return self.ocv0_v + self.k_below_v * min(ds, 0.0) + self.k_above_v * max(ds, 0.0)
+        below, above = min(ds, 0.0), max(ds, 0.0)
+        return (
+            self.ocv0_v + self.k_below_v * below + self.k_above_v * above
+            + self.q_below_v * below**2 + self.q_above_v * above**2
+        )  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -188,7 +198,7 @@ def fit_level(
 
     sol = least_squares(
         residual, x0, bounds=(lo, hi), x_scale="jac", ftol=1e-12,
-        xtol=1e-12, gtol=1e-12, max_nfev=50 * len(x0),
+        xtol=1e-12, gtol=1e-12, max_nfev=MAX_NFEV_PER_PARAMETER * len(x0),
     )  # fmt: skip
     return _diagnose(log, level, window, problem, vector, split, fits, sol, settings, held, exclude)
 
@@ -390,6 +400,8 @@ def _parameters(
     for present, name, limit in (
         (bool(np.any(s_rel < -1e-6)), "k_below", 100.0),
         (bool(np.any(s_rel > 1e-6)), "k_above", 100.0),
+        (bool(np.any(s_rel < -CURVATURE_SOC)), "q_below", 1e4),
+        (bool(np.any(s_rel > CURVATURE_SOC)), "q_above", 1e4),
         (moves, "beta1", 50.0),
         (moves, "beta2", 50.0),
         (moves, "gamma", 50.0),
@@ -472,6 +484,8 @@ def _diagnose(
         pulses=fits,
         k_below_v=float(d["k_below"]),
         k_above_v=float(d["k_above"]),
+        q_below_v=float(d["q_below"]),
+        q_above_v=float(d["q_above"]),
     )
     _level_diagnostics(level_fit, d, sol, lo_a[vec.index("tau2r")], hi_a[vec.index("tau2r")],
                        lo_a[vec.index("c2")], fits, held)  # fmt: skip

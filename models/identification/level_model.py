@@ -3,7 +3,9 @@ the terminal voltage they give for a parameter set (the model behind `level_fit`
 
 The scan covers the level's relaxation (log-spaced samples) and every sample from the
 rested instant on, with the current linear over each step (as `Tecm`). Within the level,
-OCV = OCV0 + k- (s - s0)- + k+ (s - s0)+ + theta (T - T0), and the parameters follow
+OCV = OCV0 + k- (s - s0)- + k+ (s - s0)+ + theta (T - T0) (plus q- (s - s0)-^2 + q+ (s -
+s0)+^2 where the pulses move SOC further than `level_fit.CURVATURE_SOC` from s0: a 30 s
+4C pulse moves it by 3 %, over which LFP's OCV bends), and the parameters follow
 common relative slopes in SOC (gamma for R0/R1, beta1/beta2 for the time constants) and
 temperature (alpha0 for R0, alpha for the fast branch, alpha2 for the slow one), measured
 from each pulse's own SOC and temperature. With a `SlowHistory`, the slow branch's voltage
@@ -28,8 +30,9 @@ FACTOR_FLOOR = 1e-3
 
 # Level parameters a problem may leave out, and their value when it does.
 SLOPE_DEFAULTS: Mapping[str, float] = dict.fromkeys(
-    ("k_below", "k_above", "beta1", "beta2", "gamma", "theta", "alpha", "alpha2", "alpha0"), 0.0
-)
+    ("k_below", "k_above", "q_below", "q_above", "beta1", "beta2", "gamma", "theta", "alpha",
+     "alpha2", "alpha0"), 0.0,
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -88,7 +91,10 @@ class LevelProblem:
         km, kp = d["k_below"], d["k_above"]
         th, al = d["theta"], d["alpha"]
         sr = self.s_idx
-        ocv = d["ocv0"] + km * np.minimum(sr, 0.0) + kp * np.maximum(sr, 0.0) + th * self.temp_idx
+        below, above = np.minimum(sr, 0.0), np.maximum(sr, 0.0)
+        ocv = d["ocv0"] + km * below + kp * above + th * self.temp_idx
+        if d["q_below"] or d["q_above"]:  # curvature, for pulses that move SOC far
+            ocv = ocv + d["q_below"] * below**2 + d["q_above"] * above**2
         c, s_step = self.pulse_of_step, self.s_step
         t1r, t2r = d["tau1r"], d["tau2r"]
         ft = _factor(al, self.temp_step)  # temperature factor of each step
