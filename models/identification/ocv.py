@@ -7,8 +7,14 @@ points misdescribes it (by up to ~8 mV near 85 % SOC on the physics reference ce
 slow SOC-step discharges between levels are therefore used as a pseudo-OCV test over the
 whole range: the measured voltage plus the
 overpotential the identified TECM predicts for that current (I R0 + U1 + U2, with U1 and
-U2 run through the step from the state the level fit left), then corrected by a term
-linear in SOC so that both ends meet the rested OCV points exactly.
+U2 run through the step from the state the level fit left), then corrected so that both
+ends meet the rested OCV points exactly: by the lower end's mismatch throughout, plus the
+difference of the two ends' mismatches decaying with the time since the step began
+(`TIE_DECAY_S`). That difference is the model's error in the step's first minute, where
+the electrodes' surface starts to lag their bulk (diffusion builds up over ~1 min,
+whatever the current); spread linearly over the step, as before, it carried tens of mV
+from the steep end of charge into the plateau below (9 mV mean over SOC 0.9-0.97 at
+25 C on the physics cell; 0.5 mV decaying).
 """
 
 from __future__ import annotations
@@ -22,6 +28,7 @@ from ..cell.exact_steps import rc_scan
 from .level_fit import LevelFit
 from .segments import Run
 
+TIE_DECAY_S = 60.0  # the time constant of the upper end's mismatch along a SOC step
 RcLookup = Callable[[NDArray, NDArray, NDArray], NDArray]  # (soc, temp_c, |I|) -> (N, 5)
 
 
@@ -47,11 +54,12 @@ def pseudo_ocv(
     u1 = rc_scan(upper.u_end_v[0], i0, i1, p[:, 1], p[:, 1] * p[:, 3], dt)
     u2 = rc_scan(upper.u_end_v[1], i0, i1, p[:, 2], p[:, 2] * p[:, 4], dt)
     ocv = v[idx[1:]] + i1 * p[:, 0] + u1[1:] + u2[1:]
-    s = soc[idx[1:]]
-    ocv, s = ocv[1:], s[1:]  # drop the ramp sample at the load's first instant
+    s, since = soc[idx[1:]], t[idx[1:]] - t[load.start]
+    ocv, s, since = ocv[1:], s[1:], since[1:]  # drop the ramp sample at the load's first instant
     d_top = upper.ocv_near(float(s[0])) - ocv[0]
     d_bot = lower_ocv_v - ocv[-1]
-    frac = (s - s[-1]) / (s[0] - s[-1])
+    decay = np.exp(-(since - since[0]) / TIE_DECAY_S)
+    frac = (decay - decay[-1]) / (1.0 - decay[-1])
     return s, ocv + d_bot + (d_top - d_bot) * frac
 
 
