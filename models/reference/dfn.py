@@ -125,9 +125,7 @@ def run_profile(
         at[1:-1] = changes[1:] | changes[:-1]
     amb = np.broadcast_to(np.asarray(ambient_c, dtype=float), t.shape).astype(float)
     pv = parameter_values(float(amb[0]), cooling_w_per_k, initial_temp_c)
-    pv["Current function [A]"] = pybamm.Interpolant(
-        tr[at], i[at], pybamm.t, interpolator="linear"
-    )
+    pv["Current function [A]"] = pybamm.Interpolant(tr[at], i[at], pybamm.t, interpolator="linear")
     if np.ptp(amb) > 0:
         amb_k = amb + KELVIN
         pv["Ambient temperature [K]"] = lambda y, z, tt: pybamm.Interpolant(
