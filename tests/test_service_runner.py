@@ -30,7 +30,7 @@ class ListSink:
         self.got: list[tuple[str, dict]] = []
 
     def put(self, kind: str, payload: dict) -> bool:
-        json.dumps(payload, allow_nan=False)  # what the publisher does: valid JSON
+        json.dumps(payload, allow_nan=False)  # valid JSON: no NaN slipped past the builders
         self.got.append((kind, payload))
         return True
 
