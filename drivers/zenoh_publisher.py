@@ -30,9 +30,10 @@ HEARTBEAT_S = 1.0
 
 
 def _encode(payload: dict[str, Any]) -> bytes:
-    """Compact JSON, as json.dumps(separators=(",", ":")) writes it, ten times faster
-    (orjson; numpy arrays and scalars natively). The payload builders write an unknown
-    number as None; a NaN that slipped through becomes null, never invalid JSON."""
+    """Compact JSON, ten times faster than json.dumps (orjson; numpy arrays and scalars
+    natively): the same values, small numbers written 6e-6 where Python writes 6e-06. The
+    payload builders write an unknown number as None; a NaN that slipped through becomes
+    null, never invalid JSON."""
     return orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
 
 

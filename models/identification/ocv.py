@@ -54,11 +54,11 @@ def pseudo_ocv(
     u1 = rc_scan(upper.u_end_v[0], i0, i1, p[:, 1], p[:, 1] * p[:, 3], dt)
     u2 = rc_scan(upper.u_end_v[1], i0, i1, p[:, 2], p[:, 2] * p[:, 4], dt)
     ocv = v[idx[1:]] + i1 * p[:, 0] + u1[1:] + u2[1:]
-    s, since = soc[idx[1:]], t[idx[1:]] - t[load.start]
-    ocv, s, since = ocv[1:], s[1:], since[1:]  # drop the ramp sample at the load's first instant
+    s, ts = soc[idx[1:]], t[idx[1:]]
+    ocv, s, ts = ocv[1:], s[1:], ts[1:]  # drop the ramp sample at the load's first instant
     d_top = upper.ocv_near(float(s[0])) - ocv[0]
     d_bot = lower_ocv_v - ocv[-1]
-    decay = np.exp(-(since - since[0]) / TIE_DECAY_S)
+    decay = np.exp(-(ts - ts[0]) / TIE_DECAY_S)
     frac = (decay - decay[-1]) / (1.0 - decay[-1])
     return s, ocv + d_bot + (d_top - d_bot) * frac
 
