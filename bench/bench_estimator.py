@@ -11,7 +11,10 @@ runs, on every drive of the chosen split(s), the estimator and the open-loop TEC
 - mis-set: r=1.3, capacity=0.9 (and cooling=0.5 on cooled drives) given to both;
 - realistic sensor: 0.1 K noise before the 1 degC quantisation, +0.3 K offset (learned,
   prior 0.5 K), 20 s lag, a 60 s dropout at 40 % of the drive; nominal and mis-set cell;
-- SOC from a start 10 % too high, with the BMS SOC as a measurement and from voltage alone.
+- SOC from a start 10 % too high, with the BMS SOC as a measurement and from voltage alone;
+- on cooled drives, what the mis-set run's 1 degC readings can say about hA at all: the hA
+  factors whose TECM explains every reading, and the RMSE no estimator can beat for all of
+  them (`packtherm.models.estimation.consistency`).
 
 The BMS SOC is the truth with a Gauss-Markov error (0.5 %, 600 s) at 0.5 % resolution.
 Cost: the median per-tick cost of predict + update over every nominal tick, beside one
@@ -40,6 +43,8 @@ from packtherm.drivers.csv_log import read_drive_log
 from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm, TecmState
 from packtherm.models.estimation import EstimatorConfig
+from packtherm.models.estimation.consistency import cooling_consistency
+from packtherm.models.estimation.perturb import perturb_cell
 from packtherm.models.estimation.replay import BmsSpec, Perturbation, SensorSpec, replay_drive
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -47,6 +52,8 @@ CELL = bundled("cells/lfp-20ah.yaml")
 BMS = BmsSpec(error_sigma_pct=0.5, error_tau_s=600.0, resolution_pct=0.5)
 REAL_NOISE_K, REAL_OFFSET_K, REAL_LAG_S, REAL_DROPOUT_S, LEARN_OFFSET_K = 0.1, 0.3, 20.0, 60.0, 0.5
 SOC_START_ERROR_PCT = 10.0
+MISSET_R, MISSET_CAPACITY, MISSET_COOLING = 1.3, 0.9, 0.5
+SENSOR_LIMIT_MARGIN_K = 0.05  # the TECM's own error allowed outside a band (<= 0.04 K seen)
 OFFCENTRE = (
     # name, cycle, driver, ambient, vehicle, pack, cooling, seed
     ("offc-bus-5p-aggr-25.3c-cool", "bus-route", "aggressive", 25.3, "city-bus-160s5p.yaml",
@@ -108,7 +115,7 @@ def build_offcentre(work: Path) -> list[dict[str, Any]]:
 def cases(rec: dict[str, Any], duration_s: float) -> dict[str, dict[str, Any]]:
     """The runs of one drive: name -> replay_drive arguments and estimator settings."""
     cooled = rec["cooling_w_per_k"] > 0
-    misset = Perturbation(1.3, 0.9, 0.5 if cooled else 1.0)
+    misset = Perturbation(MISSET_R, MISSET_CAPACITY, MISSET_COOLING if cooled else 1.0)
     a = 0.4 * duration_s
     real = SensorSpec(1.0, REAL_NOISE_K, REAL_LAG_S, REAL_OFFSET_K, ((a, a + REAL_DROPOUT_S - 1),))
     real_cfg = {"sensor_noise_k": REAL_NOISE_K, "sensor_lag_s": REAL_LAG_S,
@@ -144,11 +151,29 @@ def run_drive(rec, drives_dir: Path, base: EstimatorConfig, cell, seed: int) -> 
     # learned resistance factor, mis-set over nominal, against 1/1.3 from 10 minutes on
     ratio = tables["misset"]["r_scale_est"] / tables["nominal"]["r_scale_est"]
     late = tables["misset"]["time_s"] - t[0] >= 600.0
-    dev = np.abs(ratio[late] * 1.3 - 1.0)
+    dev = np.abs(ratio[late] * MISSET_R - 1.0)
     out["r_ratio_max_dev"] = float(np.max(dev)) if dev.size else math.nan
     out["r_ratio_end"] = float(ratio[-1])
     out["soc_voltage_path"] = _soc_path(tables["soc_voltage"])
+    if rec["cooling_w_per_k"] > 0:
+        out["misset_sensor_limit"] = _sensor_limit(log, cell, pack, rec, tables["misset"])
     return out
+
+
+def _sensor_limit(log, cell, pack, rec, tab) -> dict[str, Any]:
+    """What the mis-set run's readings can say about hA: the consistent factors and the
+    error no estimator can avoid for all of them (`cooling_consistency`), each hypothesis
+    given the true resistance and the mis-set capacity and hA."""
+    lim = cooling_consistency(
+        perturb_cell(cell, 1.0, MISSET_CAPACITY), pack, rec["cooling_w_per_k"] * MISSET_COOLING,
+        log["time_s"], log["current_a"], log["ambient_c"], tab["temp_sensor_c"],
+        float(log["soc_pct"][0]) / 100.0, float(log["temp_c"][0]), 1.0, SENSOR_LIMIT_MARGIN_K,
+    )  # fmt: skip
+    lo, hi = lim.consistent_range
+    return {"consistent_factor_range": [lo, hi], "true_factor": 1.0 / MISSET_COOLING,
+            "range_reaches_grid_end": bool(lim.consistent[0] or lim.consistent[-1]),
+            "minimax_rmse_k": lim.minimax_rmse_k, "pair": list(lim.pair),
+            "margin_k": SENSOR_LIMIT_MARGIN_K}  # fmt: skip
 
 
 def _soc_path(tab) -> dict[str, float]:
@@ -267,6 +292,13 @@ def print_tables(results: dict[str, Any], checks: dict[str, Any]) -> None:
               f"{f(r['soc_voltage']['soc_pct']['time_to_1pct_s'], 0)} s (end error "
               f"{f(r['soc_voltage_path']['err_end_pct'], 2)} %); failed: "
               f"{', '.join(k for k, v in checks[name].items() if not v) or 'none'}")  # fmt: skip
+        if "misset_sensor_limit" in r:
+            lim = r["misset_sensor_limit"]
+            lo, hi = lim["consistent_factor_range"]
+            end = " (the end of the factors tried)" if lim["range_reaches_grid_end"] else ""
+            print(f"{'':34s} mis-set readings: hA x {f(lo, 2)}-{f(hi, 2)}{end} explain every one "
+                  f"(true x {lim['true_factor']:g}); any estimator is >= "
+                  f"{f(lim['minimax_rmse_k'])} K RMSE off for one of them")  # fmt: skip
     c = results["cost"]
     print(f"\ncost per tick (predict + update), median {c['estimator_median_us']:.1f} us, p90 "
           f"{c['estimator_p90_us']:.1f} us; one Tecm.step {c['tecm_step_us']:.2f} us "
@@ -317,6 +349,23 @@ def markdown(results: dict[str, Any]) -> str:
             f"{f(path.get('err_10min_pct'), 2)} / {f(path['err_end_pct'], 2)}, "
             f"{lo:.0f}-{hi:.0f} |"
         )
+    limits = {n: r["misset_sensor_limit"] for n, r in results["drives"].items()
+              if "misset_sensor_limit" in r}  # fmt: skip
+    if limits:
+        lines += [
+            "",
+            "| cooled drive, mis-set hA | hA factors that explain every 1 degC reading (true) | "
+            "RMSE no estimator can beat for all of them [K] | the estimate [K] |",
+            "|---|---|---|---|",
+        ]
+        for name, lim in limits.items():
+            lo, hi = lim["consistent_factor_range"]
+            est = results["drives"][name]["misset"]["temperature_k"]["estimate"]["rmse"]
+            end = " or more" if lim["range_reaches_grid_end"] else ""
+            lines.append(
+                f"| {name} | {f(lo, 2)}-{f(hi, 2)}{end} ({lim['true_factor']:g}) | "
+                f"{f(lim['minimax_rmse_k'])} | {f(est)} |"
+            )
     c = results["cost"]
     lines += [
         "",
