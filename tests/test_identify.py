@@ -60,7 +60,8 @@ def identify_synthetic(truth: CellParameters, temps, mode: str, cooling=THERMOST
         HppcLog.from_table(f"{temp:g}C", synthesize_hppc(truth, temp, None, cooling))
         for temp in temps
     ]
-    return identify_cell(logs, truth, mode)
+    # TECM-made logs: the TECM's SOC is its own surface SOC, no lag to correct for
+    return identify_cell(logs, truth, mode, soc_lag_25c_s=0.0)
 
 
 @pytest.mark.slow

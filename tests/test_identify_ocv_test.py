@@ -60,7 +60,7 @@ def test_identify_uses_the_ocv_test(cell, hppc_25c, ocv_test_25c):
     # without the OCV test the SOC-step fill sets the OCV between the rested points; on
     # TECM-made data it is exact too (the overpotential it removes is the TECM's own), so
     # the test's gain shows only on the physics cell (bench/bench_accuracy.py --ocv-test)
-    plain_cell = identify_cell([hppc], cell).cell
+    plain_cell = identify_cell([hppc], cell, soc_lag_25c_s=0.0).cell  # TECM: no surface lag
     plain = plain_cell.ocv_at_many(soc, np.full_like(soc, 25.0))
     assert np.max(np.abs(plain - want)) < 1e-3
     # the sweep, not the fill, set this OCV: the table holds the sweep's mean voltage at

@@ -10,7 +10,13 @@ from packtherm.deploy import bundled
 from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.identification.identify import identify_cell
 from packtherm.models.identification.level_fit import LevelFit
-from packtherm.models.identification.ocv import TIE_DECAY_S, pseudo_ocv
+from packtherm.models.identification.ocv import (
+    SOC_LAG_25C_S,
+    TIE_DECAY_S,
+    pseudo_ocv,
+    soc_lag_s,
+    surface_soc,
+)
 from packtherm.models.identification.ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS
 from packtherm.models.identification.protocol import sample_period_s, thin_for_fit
 from packtherm.models.identification.segments import Run, segment_runs
@@ -118,7 +124,7 @@ def test_the_pseudo_ocv_meets_both_rested_ends_and_confines_the_start_mismatch()
     zero_rc = lambda s, temp, cur: np.tile([0.0, 1e-12, 1e-12, 1e3, 1e3], (len(s), 1))  # noqa: E731
     load = Run("load", 1, len(t), 20.0, float(t[-1] - t[1]))
     s, got = pseudo_ocv(t, i, v, soc, np.full_like(t, 25.0), load, _level(ocv[2]), ocv[-1],
-                        zero_rc)  # fmt: skip
+                        zero_rc, lag_25c_s=0.0)  # fmt: skip
     want = np.interp(s, soc[::-1], ocv[::-1])
     assert got[0] == pytest.approx(ocv[2], abs=1e-12) and got[-1] == pytest.approx(ocv[-1])
     assert np.max(np.abs(got - want)) < 1e-9
@@ -126,16 +132,52 @@ def test_the_pseudo_ocv_meets_both_rested_ends_and_confines_the_start_mismatch()
     assert np.max(np.abs(linear - want)) > 5e-3
 
 
+def test_surface_soc_leads_the_bulk_by_rate_times_tau_and_the_lag_slows_when_cold():
+    t = np.arange(0.0, 601.0)
+    rate = 1.0 / 3600.0  # 1C
+    soc = 0.8 - rate * t
+    tau = 30.0
+    lead = soc - surface_soc(t, soc, tau)
+    assert np.max(np.abs(lead - rate * tau * (1.0 - np.exp(-t / tau)))) < 1e-12
+    charge = surface_soc(t, 0.2 + rate * t, tau) - (0.2 + rate * t)  # ahead on charge too
+    assert charge[-1] == pytest.approx(rate * tau, rel=1e-6)
+    assert np.array_equal(surface_soc(t, soc, 0.0), soc)
+    assert soc_lag_s(25.0) == SOC_LAG_25C_S and soc_lag_s(15.0) > soc_lag_s(25.0) > soc_lag_s(45.0)
+    assert soc_lag_s(15.0, 0.0) == 0.0
+
+
+@pytest.mark.parametrize("temp_c", [15.0, 35.0])
+def test_the_pseudo_ocv_undoes_the_surface_lead_of_a_sustained_step(temp_c):
+    """A 1C step whose voltage is the OCV at the surface SOC (ahead of the bulk by the lag)
+    less a constant overpotential: placed at the surface SOC, the pseudo-OCV is the OCV;
+    placed at the bulk SOC, it is off by the lead times the OCV's slope (a staging-like
+    step here), millivolts."""
+    t = np.arange(0.0, 361.0)
+    i = np.where(t > 0, 20.0, 0.0)
+    soc = 0.8 - np.concatenate([[0.0], np.cumsum(i[1:])]) / 72000.0
+    shape = lambda s: 3.30 + 0.02 * s + 0.01 * np.tanh((s - 0.75) / 0.01)  # noqa: E731
+    x = surface_soc(t, soc, soc_lag_s(temp_c))
+    v = shape(x) - 0.05
+    zero_rc = lambda s, temp, cur: np.tile([0.0, 1e-12, 1e-12, 1e3, 1e3], (len(s), 1))  # noqa: E731
+    load = Run("load", 1, len(t), 20.0, float(t[-1] - t[1]))
+    args = (t, i, v, soc, np.full_like(t, temp_c), load, _level(shape(x[2])), shape(soc[-1]),
+            zero_rc)  # fmt: skip
+    s, got = pseudo_ocv(*args)
+    assert s.min() >= soc[-1] - 1e-12 and np.max(np.abs(got - shape(s))) < 1e-9
+    s0, plain = pseudo_ocv(*args, lag_25c_s=0.0)
+    assert np.max(np.abs(plain - shape(s0))) > 2e-3
+
+
 def test_each_ocv_method_sets_what_it_says_and_the_report_names_it(cell):
-    """On TECM-made data the SOC step removes the TECM's own overpotential, so its
-    pseudo-OCV is the OCV; the chord is the straight line between the rested points; the
+    """On TECM-made data (no surface lag: `soc_lag_25c_s` 0) the SOC step removes the TECM's
+    own overpotential, so its pseudo-OCV is the OCV; the chord is the straight line between the rested points; the
     report says per interval what set it."""
     log = _log(cell, HppcProtocol(soc_levels=(1.0, 0.9, 0.8, 0.7)), "hppc.csv")
     soc = np.round(np.arange(0.705, 0.9, 0.005), 6)
     truth = cell.ocv_at_many(soc, np.full_like(soc, 25.0))
     got = {}
     for method in OCV_METHODS:
-        found = identify_cell([log], cell, ocv_method=method)
+        found = identify_cell([log], cell, ocv_method=method, soc_lag_25c_s=0.0)
         got[method] = found.cell.ocv_at_many(soc, np.full_like(soc, 25.0))
         rows = found.report["ocv"]["set_by"]["25.0"]
         assert [r["soc"] for r in rows] == [[0.7, 0.8], [0.8, 0.9], [0.9, 1.0]]

@@ -19,6 +19,7 @@ same numbers as the serial one.
 from __future__ import annotations
 
 import itertools
+import math
 import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass
@@ -32,6 +33,7 @@ from ..protocols.hppc_log import HppcLog
 from .arrhenius_nodes import round_kept_positive, with_arrhenius_nodes
 from .level_fit import FitSettings
 from .log_fit import LogFits, fit_log
+from .ocv import SOC_LAG_25C_S, SOC_LAG_Q10
 from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, ocv_curve, rested_ocv
 from .protocol import detect_protocol
 from .rc_tables import butler_volmer_tables, grid_axes, rc_tables
@@ -82,24 +84,28 @@ def identify_cell(
     ocv_tests: Sequence[HppcLog] = (),
     ocv_method: str = DEFAULT_OCV_METHOD,
     map_fn: MapFn = map,
+    soc_lag_25c_s: float = SOC_LAG_25C_S,
 ) -> Identification:
     """Identify a cell from HPPC logs; `base` supplies what HPPC cannot (mass, heat
     capacity, voltage limits, nominal voltage). `ocv_tests` (low-rate discharge then
     charge, `protocols.ocv_test`) give OCV(SOC) at their temperatures instead of the
     SOC-step fill; each must be at one of the HPPC logs' ambient temperatures.
     `ocv_method` sets the OCV between the rested points (`ocv_curve.OCV_METHODS`);
-    `map_fn` maps the per-log fits (`fit_logs`)."""
+    `map_fn` maps the per-log fits (`fit_logs`); `soc_lag_25c_s` is the surface-bulk SOC
+    lag the SOC-step fill corrects for (`ocv.pseudo_ocv`, 0: none)."""
     if current_dependence not in CURRENT_DEPENDENCES:
         raise ValueError(f"current_dependence must be one of {', '.join(CURRENT_DEPENDENCES)}")
     if ocv_method not in OCV_METHODS:
         raise ValueError(f"ocv_method must be one of {', '.join(OCV_METHODS)}")
+    if not (math.isfinite(soc_lag_25c_s) and soc_lag_25c_s >= 0.0):
+        raise ValueError(f"soc_lag_25c_s must be a number >= 0, got {soc_lag_25c_s}")
     settings = settings or FitSettings()
     t0 = time.perf_counter()
     per_log = fit_logs(logs, settings, map_fn)
     t1 = time.perf_counter()
     with threadpool_limits(limits=1, user_api="blas"):
         result = _identify(logs, per_log, base, current_dependence, name, metadata, ocv_tests,
-                           ocv_method)  # fmt: skip
+                           ocv_method, soc_lag_25c_s)  # fmt: skip
     result.report["timing"] = {"fit_logs_s": t1 - t0, "tables_ocv_s": time.perf_counter() - t1}
     return result
 
@@ -113,6 +119,7 @@ def _identify(
     metadata: Mapping[str, Any] | None,
     ocv_tests: Sequence[HppcLog],
     ocv_method: str,
+    soc_lag_25c_s: float = SOC_LAG_25C_S,
 ) -> Identification:
     axes = grid_axes(per_log)
     tables, filled_nodes = rc_tables(axes)
@@ -140,9 +147,16 @@ def _identify(
     # the SOC-step fill removes the overpotential of the TECM identified so far
     provisional = make_cell(axes.soc, axes.temp_c, rested.nodes_v, rested.docv_dt_v_per_k, {})
     lookup = lambda s, t, i: provisional.rc_at_many(s, t, i)[0]  # noqa: E731
-    curve = ocv_curve(per_log, axes, rested, lookup, ocv_tests, ocv_method)
+    curve = ocv_curve(per_log, axes, rested, lookup, ocv_tests, ocv_method, soc_lag_25c_s)
     report = build_report(per_log, axes, rc, rested, curve, capacity, current_dependence)
     report["protocol"] = {pl.log.name: detect_protocol(pl, capacity.ah) for pl in per_log}
+    report["ocv"]["soc_lag"] = {
+        "tau_25c_s": soc_lag_25c_s,
+        "q10": SOC_LAG_Q10,
+        "used": ocv_method in ("hybrid", "soc-steps") and soc_lag_25c_s > 0,
+        "about": "the SOC-step pseudo-OCV is placed at the particles' surface SOC, which "
+        "runs ahead of the bulk by a first-order lag of tau (x q10 per 10 K colder)",
+    }
     meta = dict(metadata or {})
     meta.setdefault("identification", report["summary"])
     cell = make_cell(

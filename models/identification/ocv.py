@@ -15,6 +15,18 @@ the electrodes' surface starts to lag their bulk (diffusion builds up over ~1 mi
 whatever the current); spread linearly over the step, as before, it carried tens of mV
 from the steep end of charge into the plateau below (9 mV mean over SOC 0.9-0.97 at
 25 C on the physics cell; 0.5 mV decaying).
+
+Under a sustained current the particles' surface, which sets the voltage, runs ahead of
+their bulk, which the coulomb count gives: the voltage at bulk SOC s is the OCV at
+s - delta, delta building up to (current / capacity) x tau. No RC branch can describe
+that: its voltage is OCV(s) - OCV(s - delta), which follows the OCV's slope, steep at
+graphite's staging steps and nearly zero between them. So each pseudo-OCV value is placed
+at the surface SOC, x = s - (s_f - s), s_f being s through a first-order lag of time
+constant tau (`surface_soc`; exact for a linear SOC over each sample, either current
+direction). tau is a diffusion time and slows as the cell cools: `SOC_LAG_25C_S` at
+25 C, x `SOC_LAG_Q10` per 10 K colder. Measured on the physics cell over six HPPC
+protocols (README, "Other labs' HPPC protocols"): 30 s and 1.5 took the drives on every
+target from 48 to 58 of 66, and the held-out protocol's stayed 11 of 11.
 """
 
 from __future__ import annotations
@@ -29,7 +41,25 @@ from .level_fit import LevelFit
 from .segments import Run
 
 TIE_DECAY_S = 60.0  # the time constant of the upper end's mismatch along a SOC step
+SOC_LAG_25C_S = 30.0  # how far the particles' surface SOC runs ahead of the bulk, at 25 C
+SOC_LAG_Q10 = 1.5  # ... times this per 10 K colder (diffusion slows)
 RcLookup = Callable[[NDArray, NDArray, NDArray], NDArray]  # (soc, temp_c, |I|) -> (N, 5)
+
+
+def soc_lag_s(temp_c: float, lag_25c_s: float = SOC_LAG_25C_S) -> float:
+    """The surface-bulk SOC lag time constant at `temp_c` (0 when `lag_25c_s` is 0)."""
+    return lag_25c_s * SOC_LAG_Q10 ** ((25.0 - temp_c) / 10.0)
+
+
+def surface_soc(t: NDArray, soc: NDArray, tau_s: float) -> NDArray[np.float64]:
+    """The particles' surface SOC for a bulk `soc` that starts at rest: s - (s_f - s), s_f
+    being `soc` through a first-order lag of `tau_s` (linear between samples)."""
+    soc = np.asarray(soc, dtype=float)
+    if tau_s <= 0.0 or len(soc) < 2:
+        return soc
+    dt = np.diff(np.asarray(t, dtype=float))
+    lagged = rc_scan(float(soc[0]), soc[:-1], soc[1:], 1.0, tau_s, dt)
+    return 2.0 * soc - lagged
 
 
 def pseudo_ocv(
@@ -42,9 +72,10 @@ def pseudo_ocv(
     upper: LevelFit,
     lower_ocv_v: float,
     rc: RcLookup,
+    lag_25c_s: float = SOC_LAG_25C_S,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """(SOC, OCV) along `load`, which starts after `upper`'s last sample and ends rested
-    at `lower_ocv_v`."""
+    """(surface SOC, OCV) along `load`, which starts after `upper`'s last sample and ends
+    rested at `lower_ocv_v`; values beyond the rested end's SOC are left out."""
     n0 = upper.end_index
     idx = np.arange(n0, load.stop)
     i0, i1 = i[idx[:-1]], i[idx[1:]]
@@ -54,13 +85,17 @@ def pseudo_ocv(
     u1 = rc_scan(upper.u_end_v[0], i0, i1, p[:, 1], p[:, 1] * p[:, 3], dt)
     u2 = rc_scan(upper.u_end_v[1], i0, i1, p[:, 2], p[:, 2] * p[:, 4], dt)
     ocv = v[idx[1:]] + i1 * p[:, 0] + u1[1:] + u2[1:]
-    s, ts = soc[idx[1:]], t[idx[1:]]
-    ocv, s, ts = ocv[1:], s[1:], ts[1:]  # drop the ramp sample at the load's first instant
-    d_top = upper.ocv_near(float(s[0])) - ocv[0]
-    d_bot = lower_ocv_v - ocv[-1]
+    tau = soc_lag_s(float(np.mean(temp_c[idx])), lag_25c_s)
+    x = surface_soc(t[idx], soc[idx], tau)[1:]
+    ocv, x, ts = ocv[1:], x[1:], t[idx[2:]]  # drop the ramp sample at the load's first instant
+    s_end = float(soc[idx[-1]])
+    order = np.argsort(x, kind="stable")
+    d_top = upper.ocv_near(float(x[0])) - ocv[0]
+    d_bot = lower_ocv_v - float(np.interp(s_end, x[order], ocv[order]))
     decay = np.exp(-(ts - ts[0]) / TIE_DECAY_S)
     frac = (decay - decay[-1]) / (1.0 - decay[-1])
-    return s, ocv + d_bot + (d_top - d_bot) * frac
+    keep = (x - s_end) * (x[0] - s_end) >= 0.0  # on the step's side of the rested end
+    return x[keep], (ocv + d_bot + (d_top - d_bot) * frac)[keep]
 
 
 def fill_points(s: NDArray, ocv: NDArray, step: float = 0.01) -> list[tuple[float, float]]:

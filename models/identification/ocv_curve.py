@@ -39,7 +39,15 @@ from scipy.interpolate import PchipInterpolator
 
 from ..protocols.hppc_log import HppcLog
 from .log_fit import LogFits, check_finite
-from .ocv import RcLookup, fill_points, ocv_table, pseudo_ocv, rested_table, sweep_ocv
+from .ocv import (
+    SOC_LAG_25C_S,
+    RcLookup,
+    fill_points,
+    ocv_table,
+    pseudo_ocv,
+    rested_table,
+    sweep_ocv,
+)
 from .rc_tables import GridAxes
 from .segments import IdentificationError
 
@@ -97,13 +105,19 @@ def ocv_curve(
     rc: RcLookup,
     ocv_tests: Sequence[HppcLog] = (),
     method: str = DEFAULT_OCV_METHOD,
+    soc_lag_25c_s: float = SOC_LAG_25C_S,
 ) -> OcvCurve:
     """OCV from the rested points, between them by `method` (module docstring; the
-    SOC-step fill runs through the provisional TECM's `rc`), and the OCV tests; dOCV/dT
-    from the rested points unless every temperature has an OCV test."""
+    SOC-step fill runs through the provisional TECM's `rc` and places each value at the
+    surface SOC, `soc_lag_25c_s` its lag at 25 C), and the OCV tests; dOCV/dT from the
+    rested points unless every temperature has an OCV test."""
     if method not in OCV_METHODS:
         raise ValueError(f"OCV method must be one of {', '.join(OCV_METHODS)}, got {method!r}")
-    steps = _soc_step_fill(per_log, axes, rc) if method in ("hybrid", "soc-steps") else None
+    steps = (
+        _soc_step_fill(per_log, axes, rc, soc_lag_25c_s)
+        if method in ("hybrid", "soc-steps")
+        else None
+    )
     between, intervals = _between_rested(axes, rested, steps, method)
     fill = {t: list(pts) for t, pts in between.items()}
     fill_socs = {round(s, 4) for pts in fill.values() for s, _ in pts}
@@ -183,7 +197,9 @@ def _between_rested(
     return out, intervals
 
 
-def _soc_step_fill(per_log: Sequence[LogFits], axes: GridAxes, rc: RcLookup) -> Points:
+def _soc_step_fill(
+    per_log: Sequence[LogFits], axes: GridAxes, rc: RcLookup, soc_lag_25c_s: float
+) -> Points:
     """Pseudo-OCV points every 1 % SOC inside each SOC step between two fitted levels."""
     fill: Points = {float(t): [] for t in axes.temp_c}
     for pl in per_log:
@@ -196,7 +212,7 @@ def _soc_step_fill(per_log: Sequence[LogFits], axes: GridAxes, rc: RcLookup) -> 
                 continue
             s, ocv = pseudo_ocv(
                 lg.time_s, lg.current_a, lg.voltage_v, lg.soc_pct / 100.0, lg.temp_c,
-                load, upper, lower.ocv0_v, rc,
+                load, upper, lower.ocv0_v, rc, soc_lag_25c_s,
             )  # fmt: skip
             fill[pl.temp_c] += fill_points(s, ocv)
     return fill

@@ -36,6 +36,7 @@ from packtherm.models.identification.identify import (
     IdentificationError,
     identify_cell,
 )
+from packtherm.models.identification.ocv import SOC_LAG_25C_S, SOC_LAG_Q10
 from packtherm.models.identification.ocv_curve import DEFAULT_OCV_METHOD
 from packtherm.models.protocols.hppc_log import HppcLog
 
@@ -84,6 +85,15 @@ def register(sub: argparse._SubParsersAction) -> None:
         "the curve; pchip; linear)",
     )
     p.add_argument(
+        "--soc-lag-s",
+        type=float,
+        default=SOC_LAG_25C_S,
+        metavar="S",
+        help="time constant at 25 degC by which the particles' surface SOC runs ahead of the "
+        f"bulk in a SOC step, corrected for in its pseudo-OCV (default {SOC_LAG_25C_S:g}, "
+        f"x{SOC_LAG_Q10:g} per 10 K colder, measured on the physics reference cell; 0: none)",
+    )
+    p.add_argument(
         "--jobs",
         type=int,
         metavar="N",
@@ -96,6 +106,8 @@ def register(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     if args.jobs is not None and args.jobs < 1:
         raise UserError(f"--jobs must be at least 1, got {args.jobs}")
+    if not (math.isfinite(args.soc_lag_s) and args.soc_lag_s >= 0.0):
+        raise UserError(f"--soc-lag-s must be a number of seconds >= 0, got {args.soc_lag_s:g}")
     t0 = time.perf_counter()
     base = load_cell_parameters(args.base or bundled(DEFAULT_BASE))
     logs, ocv_tests = [], []
@@ -112,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
         + f" --out {args.out}"
         + f" --current-dependence {args.current_dependence}"
         + (f" --ocv-method {args.ocv_method}" if args.ocv_method != DEFAULT_OCV_METHOD else "")
+        + (f" --soc-lag-s {args.soc_lag_s:g}" if args.soc_lag_s != SOC_LAG_25C_S else "")
         + (f" --base {args.base}" if args.base else "")
         + (" --ocv-test " + " ".join(args.ocv_test) if args.ocv_test else ""),
         "data": [
@@ -172,6 +185,7 @@ def _identify(args, logs, base, meta, ocv_tests, out, map_fn) -> Identification:
         ocv_tests=ocv_tests,
         ocv_method=args.ocv_method,
         map_fn=map_fn,
+        soc_lag_25c_s=args.soc_lag_s,
     )
 
 
