@@ -16,13 +16,13 @@
   * `pchip`: the shape-preserving interpolation everywhere;
   * `linear`: the chord between rested points.
   Measured on the physics cell over seven HPPC protocols (`bench/bench_accuracy.py`,
-  README): the SOC step describes the curve between the rested points best at 25-45 C
-  (0.2-0.6 mV mean from the physics OCV over SOC 0.2-0.95 on most protocols), the
-  interpolation at 15 C, where the electrodes' surface lags their bulk most (~2 % SOC at
-  1C) and the 2-RC overpotential the step removes is least right (SOC step 1.3-1.9 mV
-  mean, interpolation 0.7 mV); on the drives the SOC step gives the lower mean and worst
-  case over the protocols, so it is the default. The chord misses graphite's staging
-  steps (up to 24 mV on the drives), and the interpolation alone the end of charge.
+  README), with the SOC step placed at the particles' surface SOC (`ocv.pseudo_ocv`):
+  the SOC step gives the lowest mean drive error over the six tuned protocols (0.87 mV
+  MAE against 1.13 for `hybrid`) and the lowest worst case on the held-out one (1.20
+  against 1.78 mV), so it is the default; the interpolation is nearer the physics only
+  at low current just below a steep end of charge (held-out, 25 C, SOC 0.84-0.92). The
+  chord misses graphite's staging steps (up to 24 mV on the drives), and the
+  interpolation alone the end of charge.
 - A low-rate OCV test at a grid temperature replaces both inside its SOC range
   (`ocv.sweep_ocv`: the mean of its discharge and charge voltage).
 """
