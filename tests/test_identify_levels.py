@@ -3,8 +3,16 @@
 from __future__ import annotations
 
 import numpy as np
+from scipy.optimize import OptimizeResult
 
-from packtherm.models.identification.level_fit import LevelFit, history_profile
+from packtherm.models.identification.level_fit import (
+    STALL_AFTER_ITERATIONS,
+    STALL_ITERATIONS,
+    STALL_REL_COST,
+    LevelFit,
+    _stop_when_stalled,
+    history_profile,
+)
 from packtherm.models.identification.segments import find_levels, segment_runs
 from packtherm.models.protocols.hppc import HppcProtocol
 from packtherm.models.protocols.schedule import sample_schedule
@@ -62,3 +70,26 @@ def test_history_weight_is_one_over_the_pulses_above_and_falls_linearly_in_soc()
     t, i, bare, _ = _levels(HppcProtocol(soc_levels=(1.0, 0.9), top_charge_soc=0.0))
     assert bare[0].load is None  # a log that opens with the rested full cell
     assert history_profile(np.ones_like(t), bare[0], _fit(1.0, 2e-3, 400.0)) is None
+
+
+def _feed(costs):
+    """How many iterations the stall stop lets a fit with these costs run."""
+    stop = _stop_when_stalled()
+    for k, c in enumerate(costs, start=1):
+        try:
+            stop(OptimizeResult(cost=c))
+        except StopIteration:
+            return k
+    return None
+
+
+def test_a_stalled_fit_ends_after_the_long_ones_limit_and_a_falling_one_runs_on():
+    flat = [1.0] * 1000
+    assert _feed(flat) == STALL_AFTER_ITERATIONS + 1  # never before a converging fit's span
+    # falling by more than the stall threshold over each window: never stopped
+    rate = (1.0 - 3.0 * STALL_REL_COST) ** (1.0 / STALL_ITERATIONS)
+    assert _feed([rate**k for k in range(1000)]) is None
+    # falls fast, then creeps: stopped once a window's gain is below the threshold
+    n = STALL_AFTER_ITERATIONS + 50
+    creep = [10.0 * 0.95**k for k in range(n)] + [1e-9 * (1 - 1e-6 * k) for k in range(400)]
+    assert _feed(creep) == n + STALL_ITERATIONS + 1

@@ -55,6 +55,9 @@ CURVATURE_SOC = 0.025  # pulses moving SOC further from s0 add the OCV's curvatu
 # a level fit converges within ~3 evaluations per parameter (at most 88 for 29 parameters
 # on packtherm's protocol); one that has not after 15 will not, and took half a minute
 MAX_NFEV_PER_PARAMETER = 15
+STALL_AFTER_ITERATIONS = 150  # beyond what a converging level fit needs (<= ~100 measured),
+STALL_ITERATIONS = 20  # a fit whose cost fell by less than STALL_REL_COST over this many
+STALL_REL_COST = 1e-3  # iterations ends there, still reported as not converged
 
 
 class LogArrays(NamedTuple):
@@ -197,10 +200,30 @@ def fit_level(
         return (v_scan[1:] - y)[problem.keep]
 
     sol = least_squares(
-        residual, x0, bounds=(lo, hi), x_scale="jac", ftol=1e-12,
-        xtol=1e-12, gtol=1e-12, max_nfev=MAX_NFEV_PER_PARAMETER * len(x0),
+        residual, x0, bounds=(lo, hi), x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12,
+        max_nfev=MAX_NFEV_PER_PARAMETER * len(x0), callback=_stop_when_stalled(),
     )  # fmt: skip
     return _diagnose(log, level, window, problem, vector, split, fits, sol, settings, held, exclude)
+
+
+def _stop_when_stalled():
+    """A `least_squares` callback that ends a long fit whose cost has stopped falling.
+
+    Measured on the long-pulses protocol: 9 of 63 level fits of a log crept on to the
+    iteration limit (450), within 0.5 % of their final cost after ~90 iterations, and took
+    90 % of the log's two minutes. A fit that converges takes at most ~100 iterations on
+    every protocol measured, so none is stopped here.
+    """
+    costs: list[float] = []
+
+    def callback(intermediate_result) -> None:
+        costs.append(float(intermediate_result.cost))
+        if len(costs) > STALL_AFTER_ITERATIONS:
+            before = costs[-1 - STALL_ITERATIONS]
+            if before - costs[-1] < STALL_REL_COST * before:
+                raise StopIteration
+
+    return callback
 
 
 @dataclass(frozen=True)
