@@ -34,7 +34,7 @@ from .arrhenius_nodes import round_kept_positive, with_arrhenius_nodes
 from .level_fit import FitSettings
 from .log_fit import LogFits, fit_log
 from .ocv import SOC_LAG_25C_S, SOC_LAG_Q10
-from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, ocv_curve, rested_ocv
+from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, SOC_STEP_METHODS, ocv_curve, rested_ocv
 from .protocol import detect_protocol
 from .rc_tables import butler_volmer_tables, grid_axes, rc_tables
 from .report import Capacity, RcResult, build_report
@@ -119,7 +119,7 @@ def _identify(
     metadata: Mapping[str, Any] | None,
     ocv_tests: Sequence[HppcLog],
     ocv_method: str,
-    soc_lag_25c_s: float = SOC_LAG_25C_S,
+    soc_lag_25c_s: float,
 ) -> Identification:
     axes = grid_axes(per_log)
     tables, filled_nodes = rc_tables(axes)
@@ -153,7 +153,7 @@ def _identify(
     report["ocv"]["soc_lag"] = {
         "tau_25c_s": soc_lag_25c_s,
         "q10": SOC_LAG_Q10,
-        "used": ocv_method in ("hybrid", "soc-steps") and soc_lag_25c_s > 0,
+        "used": ocv_method in SOC_STEP_METHODS and soc_lag_25c_s > 0,
         "about": "the SOC-step pseudo-OCV is placed at the particles' surface SOC, which "
         "runs ahead of the bulk by a first-order lag of tau (x q10 per 10 K colder)",
     }

@@ -98,12 +98,16 @@ def pseudo_ocv(
     return x[keep], (ocv + d_bot + (d_top - d_bot) * frac)[keep]
 
 
+def inner_grid(lo: float, hi: float, step: float) -> NDArray[np.float64]:
+    """The multiples of `step` strictly between `lo` and `hi`, rounded to 1e-6."""
+    return np.round(np.arange(np.ceil(lo / step + 1e-6), np.floor(hi / step - 1e-6) + 1) * step, 6)
+
+
 def fill_points(s: NDArray, ocv: NDArray, step: float = 0.01) -> list[tuple[float, float]]:
     """Points every `step` of SOC strictly inside a pseudo-OCV segment."""
-    lo, hi = float(np.min(s)), float(np.max(s))
-    grid = np.arange(np.ceil(lo / step + 1e-6), np.floor(hi / step - 1e-6) + 1) * step
     order = np.argsort(s)
-    return [(float(g), float(np.interp(g, s[order], ocv[order]))) for g in np.round(grid, 6)]
+    grid = inner_grid(float(np.min(s)), float(np.max(s)), step)
+    return [(float(g), float(np.interp(g, s[order], ocv[order]))) for g in grid]
 
 
 def ocv_table(

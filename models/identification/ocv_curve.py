@@ -43,6 +43,7 @@ from .ocv import (
     SOC_LAG_25C_S,
     RcLookup,
     fill_points,
+    inner_grid,
     ocv_table,
     pseudo_ocv,
     rested_table,
@@ -54,6 +55,7 @@ from .segments import IdentificationError
 Points = dict[float, list[tuple[float, float]]]  # grid temperature -> [(SOC, OCV)]
 NEAR_LEVEL_SOC = 0.003  # a fill point this close to a rested level adds no axis node
 OCV_METHODS = ("hybrid", "pchip", "linear", "soc-steps")
+SOC_STEP_METHODS = ("hybrid", "soc-steps")  # the methods that run the SOC-step fill
 DEFAULT_OCV_METHOD = "soc-steps"
 HYBRID_DEPARTURE_V = 5e-3  # a SOC step departing further from the interpolation sets it
 CURVE_STEP_SOC = 0.01  # an interpolated curve is written every 1 % SOC
@@ -113,11 +115,7 @@ def ocv_curve(
     rested points unless every temperature has an OCV test."""
     if method not in OCV_METHODS:
         raise ValueError(f"OCV method must be one of {', '.join(OCV_METHODS)}, got {method!r}")
-    steps = (
-        _soc_step_fill(per_log, axes, rc, soc_lag_25c_s)
-        if method in ("hybrid", "soc-steps")
-        else None
-    )
+    steps = _soc_step_fill(per_log, axes, rc, soc_lag_25c_s) if method in SOC_STEP_METHODS else None
     between, intervals = _between_rested(axes, rested, steps, method)
     fill = {t: list(pts) for t, pts in between.items()}
     fill_socs = {round(s, 4) for pts in fill.values() for s, _ in pts}
@@ -176,8 +174,7 @@ def _between_rested(
         for a in range(len(soc) - 1):
             lo, hi = float(soc[a]), float(soc[a + 1])
             pts = [(s, v) for s, v in stepped if lo < s < hi]
-            grid = np.round(np.arange(np.ceil(lo / CURVE_STEP_SOC + 1e-6),
-                                      np.floor(hi / CURVE_STEP_SOC - 1e-6) + 1) * CURVE_STEP_SOC, 6)  # fmt: skip
+            grid = inner_grid(lo, hi, CURVE_STEP_SOC)
             interp = [(float(s), float(curve(s))) for s in grid] if curve is not None else []
             departure = (
                 max(abs(v - float(curve(s))) for s, v in pts) if pts and curve is not None else None
