@@ -51,6 +51,7 @@ from .param_vector import ParameterVector
 from .segments import IdentificationError, Level
 
 VANISHED_R2_FRACTION = 0.01  # R2 below this fraction of R0: the slow branch is absent
+VANISHED_R1_FRACTION = 1e-3  # R1 below this fraction of R0: the fast branch is absent
 CURVATURE_SOC = 0.025  # pulses moving SOC further from s0 add the OCV's curvature there
 # a level fit converges within ~3 evaluations per parameter (at most 88 for 29 parameters
 # on packtherm's protocol); one that has not after 15 will not, and took half a minute
@@ -113,6 +114,12 @@ class PulseFit:
     @property
     def ok(self) -> bool:
         return not self.problems
+
+    @property
+    def fast_branch_vanished(self) -> bool:
+        """R1 negligible (< 0.1 % of R0, e.g. at its lower bound): C1 = tau1 / R1 is then
+        meaningless (1e8 F at the bound) and must not steer the C1 table."""
+        return bool(self.r1_ohm < VANISHED_R1_FRACTION * self.r0_ohm)
 
 
 @dataclass

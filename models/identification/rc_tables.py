@@ -62,10 +62,11 @@ def rc_tables(
         if not ok:
             raise IdentificationError(f"no usable pulse at {axes.current_a[c]:.3g} A")
         for key in RC_NAMES:
-            # where the slow branch vanished (R2 ~ 0), its C2 (~ the bound) is meaningless:
-            # that node's C2 comes from its neighbours, or R2 x C2 interpolated between it
-            # and them would give a slow branch of hours
-            use = [p for p in ok if not (key == "c2_f" and p.slow_branch_vanished)]
+            # where a branch vanished (R ~ 0), its C (~ tau / bound) is meaningless: that
+            # node's C comes from its neighbours, or R x C interpolated between it and them
+            # would give a branch of hours; and one such C (1e8 F) in the least squares
+            # drags every node of the table (C1 of 300 F, tau1 0.1 s, at others)
+            use = [p for p in ok if not _vanished(key, p)]
             s_obs = np.array([p.soc_r0 if key == "r0_ohm" else p.soc for p in use])
             t_obs = np.array([p.temp_r0_c if key == "r0_ohm" else p.temp_c for p in use])
             vals = np.array([getattr(p, key) for p in use])
@@ -83,6 +84,11 @@ def rc_tables(
         bad = next(k for k, v in tables.items() if np.any(v <= 0))
         raise IdentificationError(f"identified {bad} is not positive everywhere")
     return tables, filled_nodes
+
+
+def _vanished(key: str, p: PulseFit) -> bool:
+    """Whether the pulse's value of `key` is meaningless because its branch vanished."""
+    return (key == "c1_f" and p.fast_branch_vanished) or (key == "c2_f" and p.slow_branch_vanished)
 
 
 def butler_volmer_tables(

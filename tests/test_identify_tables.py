@@ -1,0 +1,54 @@
+"""Per-pulse values onto the parameter grid: a branch that vanished must not steer its C."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from packtherm.models.identification.level_fit import PulseFit
+from packtherm.models.identification.rc_tables import GridAxes, rc_tables
+
+R0, R1, C1, R2, C2 = 4e-3, 1e-4, 5e4, 2e-4, 1e6
+
+
+def _pulse(soc: float, temp_c: float, current_a: float, r1: float = R1, c1: float = C1):
+    return PulseFit(
+        index=0, current_a=current_a, soc=soc, soc_r0=soc, temp_c=temp_c, temp_r0_c=temp_c,
+        r0_ohm=R0, r0_start_ohm=R0, r0_end_ohm=R0, r1_ohm=r1, c1_f=c1, tau1_s=r1 * c1,
+        r2_ohm=R2, c2_f=C2, tau2_s=R2 * C2,
+    )  # fmt: skip
+
+
+def _axes(extra: list[PulseFit]) -> GridAxes:
+    pulses = [
+        _pulse(soc + d, temp + 0.1, cur)
+        for soc in (0.5, 0.7, 0.9)
+        for temp in (15.0, 25.0)
+        for cur in (10.0, -10.0)
+        for d in (-0.004, 0.0)
+    ]
+    return GridAxes(
+        soc=np.array([0.5, 0.7, 0.9]),
+        temp_c=np.array([15.0, 25.0]),
+        current_a=np.array([10.0]),
+        pulses=[(None, p) for p in pulses + extra],
+    )
+
+
+def test_a_pulse_whose_fast_branch_vanished_keeps_its_r1_but_not_its_c1():
+    # R1 at the level fit's lower bound: tau1 / R1 is 1e8 F, which in the least squares
+    # dragged C1 to its lower bound at other nodes (tau1 0.1 s on packtherm's own protocol)
+    gone = _pulse(0.9, 15.1, 10.0, r1=1e-7, c1=1.1e8)
+    assert gone.fast_branch_vanished and not _pulse(0.9, 15.1, 10.0).fast_branch_vanished
+    tables, _ = rc_tables(_axes([gone]))
+    np.testing.assert_allclose(tables["c1_f"], C1, rtol=1e-6)
+    np.testing.assert_allclose(tables["c2_f"], C2, rtol=1e-6)
+    # the vanished branch is a measurement of R1 (near zero there): it still counts
+    assert tables["r1_ohm"][2, 0, 0] < 0.95 * R1
+    np.testing.assert_allclose(tables["r1_ohm"][:2, :, 0], R1, rtol=0.01)
+
+
+def test_without_a_vanished_branch_the_tables_reproduce_the_pulses():
+    tables, filled = rc_tables(_axes([]))
+    for key, value in (("r0_ohm", R0), ("r1_ohm", R1), ("c1_f", C1), ("r2_ohm", R2), ("c2_f", C2)):
+        np.testing.assert_allclose(tables[key], value, rtol=1e-6, err_msg=key)
+    assert filled == []
