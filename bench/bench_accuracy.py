@@ -46,8 +46,7 @@ import yaml
 
 from packtherm.drivers.csv_log import read_drive_log
 from packtherm.models.cell.accuracy import (
-    TEMP_TARGET_K,
-    TEMP_TARGET_RISE_FRACTION,
+    PROTOCOL_TARGETS_V,
     VOLTAGE_TARGETS_V,
     compare,
     missed_targets,
@@ -90,17 +89,6 @@ DRIVES = (
     Drive("bus-160s20p-25c-gentle", "bus-route", "gentle", 25, BUS, "160S20P", 0.0),
 )  # fmt: skip
 METRICS = (*VOLTAGE_TARGETS_V, "temp_max_abs_k", "temp_rise_k")
-TARGETS_V = {"voltage_mae_v": 1.5e-3, "voltage_rmse_v": 2e-3, "voltage_max_abs_v": 10e-3}
-
-
-def missed(metrics: dict) -> list[str]:
-    """The metrics that miss the bench's targets (`TARGETS_V`, the temperature rule of
-    `models.cell.accuracy`)."""
-    out = [k for k, limit in TARGETS_V.items() if not metrics[k] <= limit]
-    limit_k = max(TEMP_TARGET_K, TEMP_TARGET_RISE_FRACTION * abs(metrics["temp_rise_k"]))
-    if not metrics["temp_max_abs_k"] <= limit_k:
-        out.append("temp_max_abs_k")
-    return out
 
 
 def run(*argv: object) -> None:
@@ -197,7 +185,7 @@ def validate(cell_path: Path, drives: dict[str, Path]) -> dict[str, dict]:
                                 read_drive_log(drives[d.name]))  # fmt: skip
         rec = {k: metrics[k] for k in METRICS}
         rec.update(pack=d.pack, cooling_w_per_k=d.cooling_w_per_k, samples=metrics["samples"])
-        rec["missed"] = missed(rec)
+        rec["missed"] = missed_targets(rec, PROTOCOL_TARGETS_V)
         rec["pass"] = not rec["missed"]
         rec["pass_previous"] = not missed_targets(rec)
         out[d.name] = rec
@@ -301,6 +289,9 @@ def candidate(cell: Path, target: Path, ocv_test: bool, results_file: Path) -> N
     """packtherm's protocol's identified cell in the bundled file's form, at `target`."""
     d = yaml.safe_load(cell.read_text())
     d["name"] = "lfp-20ah"
+    ident = d.get("metadata", d).get("identification", {})
+    if "files" in ident:  # the work directory is this machine's: keep the names only
+        ident["files"] = [Path(f).name for f in ident["files"]]
     d["sources"] = {
         "capacity_ah, tables, butler_volmer, ocv": "identified by packtherm identify from "
         "reference HPPC tests of the physics cell (packtherm.models.reference.dfn: PyBaMM "
@@ -358,7 +349,7 @@ def main() -> int:
         results[name] = rec
     summ = summary(results)
     out = {
-        "targets": TARGETS_V,
+        "targets": PROTOCOL_TARGETS_V,
         "targets_previous": VOLTAGE_TARGETS_V,
         "ambients_c": AMBIENTS_C,
         "drives_about": {d.name: dataclasses.asdict(d) for d in DRIVES},

@@ -3,9 +3,10 @@
 Identify from the PyBaMM DFN reference HPPC at 15/25/35/45 C (chamber, hA 3 W/K; the
 bench's files, gzipped), then run the TECM on reference drives it was not fitted on: the
 aggressive bus route on a 160S5P pack (cells -2.6C..+4.7C) at 15 C insulated and 25 C
-cooled, and the NEDC at 15 C. Targets per drive: cell voltage MAE <= 2 mV, RMSE <= 3 mV,
-max <= 15 mV; temperature max error <= max(0.3 K, 5 % of the rise). The whole bench
-(`bench/bench_accuracy.py`, eight drives) is in the README.
+cooled, and the NEDC at 15 C. Targets per drive, the protocol-variant ones
+(`PROTOCOL_TARGETS_V`): cell voltage MAE <= 1.5 mV, RMSE <= 2 mV, max <= 10 mV; temperature
+max error <= max(0.3 K, 5 % of the rise). The whole bench (`bench/bench_accuracy.py`,
+eleven drives, seven protocols) is in the README.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from packtherm.models.cell.accuracy import missed_targets
+from packtherm.models.cell.accuracy import PROTOCOL_TARGETS_V, missed_targets
 from packtherm.service.cli import main
 
 DATA = Path(__file__).parent / "data" / "reference" / "accuracy"
@@ -59,4 +60,6 @@ def test_identified_tecm_meets_the_targets_on_physics_drives(
     args = ["validate", str(DATA / drive), "--cell", str(identified), "--pack", pack]
     assert main([*args, "--cooling", str(cooling), "--out", str(out)]) == 0
     got = json.loads((out / "report.json").read_text())["files"][0]
-    assert missed_targets(got) == [], {k: v for k, v in got.items() if k.endswith(("_v", "_k"))}
+    assert missed_targets(got, PROTOCOL_TARGETS_V) == [], {
+        k: v for k, v in got.items() if k.endswith(("_v", "_k"))
+    }

@@ -20,6 +20,8 @@ from .excursions import GridExcursions
 from .tecm import Tecm
 
 VOLTAGE_TARGETS_V = {"voltage_mae_v": 2e-3, "voltage_rmse_v": 3e-3, "voltage_max_abs_v": 15e-3}
+# tighter, what identification must reach on every HPPC protocol variant and drive
+PROTOCOL_TARGETS_V = {"voltage_mae_v": 1.5e-3, "voltage_rmse_v": 2e-3, "voltage_max_abs_v": 10e-3}
 TEMP_TARGET_K = 0.3  # or TEMP_TARGET_RISE_FRACTION of the rise, whichever is larger
 TEMP_TARGET_RISE_FRACTION = 0.05
 
@@ -38,9 +40,12 @@ def error_metrics(v_err: NDArray, t_err: NDArray, temp_rise_k: float) -> dict[st
     }
 
 
-def missed_targets(metrics: Mapping[str, float]) -> list[str]:
-    """Names of the metrics that miss their target (empty: all met)."""
-    missed = [k for k, limit in VOLTAGE_TARGETS_V.items() if not metrics[k] <= limit]
+def missed_targets(
+    metrics: Mapping[str, float], voltage_targets: Mapping[str, float] = VOLTAGE_TARGETS_V
+) -> list[str]:
+    """Names of the metrics that miss their target (empty: all met); `voltage_targets`
+    replaces the voltage ones (e.g. `PROTOCOL_TARGETS_V`), the temperature rule stays."""
+    missed = [k for k, limit in voltage_targets.items() if not metrics[k] <= limit]
     temp_limit = max(TEMP_TARGET_K, TEMP_TARGET_RISE_FRACTION * abs(metrics["temp_rise_k"]))
     if not metrics["temp_max_abs_k"] <= temp_limit:
         missed.append("temp_max_abs_k")
