@@ -328,6 +328,13 @@ value = st.one_of(
 
 
 @settings(max_examples=40, suppress_health_check=[HealthCheck.too_slow])
+@example(  # found by a random run: a soaked start with a lagging sensor and no reading yet
+    # set the cell and the sensor state to one value correlated exactly 1, P singular
+    ticks=[(0.0, NAN, 451.044561725487, NAN, 51.50104012588325, NAN),
+           (1.0, 0.0, NAN, NAN, 59.701827356744985, 0.0)],
+    lag=20.0,
+    cooling=0.0,
+)  # fmt: skip
 @example(  # found by a random run: U_RC1's variance 2e-18 next to 0.09, P's eigvalsh -4e-18
     ticks=[(1.0, NAN, 440.0, NAN, 0.0, 0.0), (1.0, 0.0, NAN, 13.75, 0.0, 0.0),
            (3.21875, NAN, 440.0, NAN, 0.0, 0.0), (0.0, NAN, NAN, 10.0, 0.0, 0.0),

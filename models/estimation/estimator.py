@@ -49,6 +49,10 @@ COUNTERS = (
     "band_updates", "implausible", "numeric_restarts", *(f"{k}_missing" for k in INPUTS),
 )  # fmt: skip
 _NAN = math.nan
+# a soaked pack's sensor sits within ~1 mK of its cells, not exactly on them: a correlation
+# of exactly 1 between the two leaves P singular until a reading arrives (found by the fuzz
+# test: a soaked start with a lagging sensor and no reading yet)
+_SOAK_LEAD_VAR_K2 = 1e-6
 
 
 @dataclass(frozen=True, slots=True)
@@ -466,7 +470,7 @@ class Estimator:
                 x[i] = self.x[i] + kind * 0.5 * (self.P[i, i] - v) if keep else -kind * 0.5 * v
                 p[i, i] = v
         if soaked:
-            self._set_temperature(x, p, t_guess_k, cfg.soak_sigma_k**2)
+            self._set_temperature(x, p, t_guess_k, cfg.soak_sigma_k**2, _SOAK_LEAD_VAR_K2)
         else:  # under load a lagging sensor may trail the cell by ~0.1 K
             self._set_temperature(x, p, t_guess_k, band_var, 0.01)
         self.x, self.P = x, p
@@ -487,7 +491,7 @@ class Estimator:
 
     def _set_temperature(self, x, p, temp_k: float, var: float, lead_var: float = 0.0) -> None:
         """Cell (and sensor) temperature start: the sensor sits where the cell is, the cell
-        ahead of a lagging sensor by up to `lead_var` (0 for a soaked pack)."""
+        ahead of a lagging sensor by up to `lead_var` (about 1 mK for a soaked pack)."""
         x[3], p[3, 3] = temp_k, var
         if self._i_ts is not None:
             its = self._i_ts
