@@ -91,9 +91,11 @@ def test_a_10hz_usabc_like_log_identifies_as_its_1hz_copy_and_the_protocol_is_re
     assert np.max(abs(pa[:, 1] - pb[:, 1]) / pb[:, 0]) < 1e-3
     # the fast branch as a 10 s pulse sees it, R1 (1 - exp(-10 s / tau1)), in units of R0
     # (its C1 alone is noise where R1 is under 1 % of R0), and C1 where the branch carries
+    # more than that
     step = [p[:, 1] * -np.expm1(-10.0 / (p[:, 1] * p[:, 3])) for p in (pa, pb)]
     assert np.max(abs(step[0] - step[1]) / pb[:, 0]) < 1e-3
-    assert np.max(abs(c1[pb[:, 1] > 0.05 * pb[:, 0]])) < 0.02
+    carries = pb[:, 1] > 0.01 * pb[:, 0]
+    assert carries.sum() >= 6 and np.max(abs(c1[carries])) < 0.02
     assert np.max(abs(pa[:, 2] - pb[:, 2])) < 0.01 * np.min(pb[:, 0])
     soc = np.linspace(0.72, 0.98, 27)
     ocv_a = a.cell.ocv_at_many(soc, np.full_like(soc, 25.0))
@@ -195,10 +197,7 @@ def test_each_ocv_method_sets_what_it_says_and_the_report_names_it(cell):
         elif method == "linear":
             assert said == {"chord of the rested points"}
     assert DEFAULT_OCV_METHOD == "soc-steps"
-    # within 0.25 mV: what is left is the overpotential the provisional cell removes with
-    # its own identified branches, which at SOC 0.85-0.9 order the bundled cell's two
-    # time constants the other way round (its fast branch is the slower one there)
-    assert np.max(np.abs(got["soc-steps"] - truth)) < 2.5e-4
+    assert np.max(np.abs(got["soc-steps"] - truth)) < 2e-4
     rested = [cell.ocv_at(s, 25.0) for s in (0.7, 0.8, 0.9)]
     assert np.allclose(got["linear"], np.interp(soc, [0.7, 0.8, 0.9], rested), atol=2e-4)
     # the bundled cell's OCV has a staging bend between 0.7 and 0.8 that the chord misses

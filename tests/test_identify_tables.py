@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from packtherm.models.identification.level_fit import PulseFit
-from packtherm.models.identification.rc_tables import GridAxes, rc_tables
+from packtherm.models.identification.rc_tables import GridAxes, order_branches, rc_tables
 
 R0, R1, C1, R2, C2 = 4e-3, 1e-4, 5e4, 2e-4, 1e6
 
@@ -52,3 +52,36 @@ def test_without_a_vanished_branch_the_tables_reproduce_the_pulses():
     for key, value in (("r0_ohm", R0), ("r1_ohm", R1), ("c1_f", C1), ("r2_ohm", R2), ("c2_f", C2)):
         np.testing.assert_allclose(tables[key], value, rtol=1e-6, err_msg=key)
     assert filled == []
+
+
+def test_the_branches_are_ordered_fast_then_slow_at_every_node_and_each_node_keeps_its_pair():
+    rng = np.random.default_rng(1)
+    shape = (3, 2, 4)
+    tables = {
+        "r0_ohm": np.full(shape, R0),
+        "r1_ohm": rng.uniform(1e-5, 3e-4, shape),
+        "c1_f": rng.uniform(1e3, 1e5, shape),
+        "r2_ohm": rng.uniform(1e-5, 3e-4, shape),
+        "c2_f": rng.uniform(1e4, 1e6, shape),
+    }
+    tables["r1_ohm"][1, 0], tables["c1_f"][1, 0] = 2e-4, 2e5  # tau1 40 s against ...
+    tables["r2_ohm"][1, 0], tables["c2_f"][1, 0] = 1e-5, 1e5  # ... tau2 1 s: crossed
+    before = {k: v.copy() for k, v in tables.items()}
+    mean_tau = lambda r, c: np.mean(tables[r] * tables[c], axis=2)  # noqa: E731
+    crossed = mean_tau("r1_ohm", "c1_f") > mean_tau("r2_ohm", "c2_f")
+    assert crossed[1, 0]
+    swapped = order_branches(tables)
+    assert len(swapped) == crossed.sum() and {
+        (n["soc_index"], n["temp_index"]) for n in swapped
+    } >= {(1, 0)}
+    assert np.all(mean_tau("r1_ohm", "c1_f") <= mean_tau("r2_ohm", "c2_f"))
+    for k, other in (
+        ("r1_ohm", "r2_ohm"),
+        ("c1_f", "c2_f"),
+        ("r2_ohm", "r1_ohm"),
+        ("c2_f", "c1_f"),
+    ):
+        np.testing.assert_array_equal(tables[k][crossed], before[other][crossed])
+        np.testing.assert_array_equal(tables[k][~crossed], before[k][~crossed])
+    np.testing.assert_array_equal(tables["r0_ohm"], before["r0_ohm"])
+    assert order_branches(tables) == []  # ordered stays ordered

@@ -1,5 +1,6 @@
 """The identified pulses as parameter tables: the grid's axes, RC tables over SOC x T x |I|,
-and the Butler-Volmer current dependence per SOC x T.
+and the Butler-Volmer current dependence per SOC x T; the two branches ordered fast, slow
+at every node (`order_branches`).
 
 Pulses are grouped by |current| into the current axis (within 5 %) and the levels' rested
 SOC into the SOC axis (within 1 % SOC); each parameter is mapped onto the grid through the
@@ -84,6 +85,27 @@ def rc_tables(
         bad = next(k for k, v in tables.items() if np.any(v <= 0))
         raise IdentificationError(f"identified {bad} is not positive everywhere")
     return tables, filled_nodes
+
+
+def order_branches(tables: dict[str, NDArray[np.float64]]) -> list[dict[str, float]]:
+    """Swap the two RC branches, in place, at every (SOC, T) node whose first branch is the
+    slower one (mean tau over current), so branch 1 is the fast one everywhere; the nodes
+    swapped. Each node alone is the same model either way, but the TECM interpolates each
+    table between nodes: with the labels crossed between neighbours it blends one node's
+    fast branch with the other's slow one (a vanished slow branch, whose C2 comes from
+    its neighbours, can leave tau2 below tau1)."""
+    tau1 = np.mean(tables["r1_ohm"] * tables["c1_f"], axis=2)
+    tau2 = np.mean(tables["r2_ohm"] * tables["c2_f"], axis=2)
+    swap = tau1 > tau2
+    for a, b in (("r1_ohm", "r2_ohm"), ("c1_f", "c2_f")):
+        first = tables[a][swap].copy()
+        tables[a][swap] = tables[b][swap]
+        tables[b][swap] = first
+    return [
+        {"soc_index": int(i), "temp_index": int(j), "tau1_s": float(tau1[i, j]),
+         "tau2_s": float(tau2[i, j])}
+        for i, j in zip(*np.nonzero(swap), strict=True)
+    ]  # fmt: skip
 
 
 def _vanished(key: str, p: PulseFit) -> bool:
