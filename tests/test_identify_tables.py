@@ -70,10 +70,10 @@ def test_the_branches_are_ordered_fast_then_slow_at_every_node_and_each_node_kee
     mean_tau = lambda r, c: np.mean(tables[r] * tables[c], axis=2)  # noqa: E731
     crossed = mean_tau("r1_ohm", "c1_f") > mean_tau("r2_ohm", "c2_f")
     assert crossed[1, 0]
-    swapped = order_branches(tables)
-    assert len(swapped) == crossed.sum() and {
-        (n["soc_index"], n["temp_index"]) for n in swapped
-    } >= {(1, 0)}
+    axes = GridAxes(np.array([0.5, 0.7, 0.9]), np.array([15.0, 25.0]), np.ones(4), [])
+    swapped = order_branches(tables, axes)
+    assert len(swapped) == crossed.sum()
+    assert {(n["soc"], n["temp_c"]) for n in swapped} >= {(0.7, 15.0)}
     assert np.all(mean_tau("r1_ohm", "c1_f") <= mean_tau("r2_ohm", "c2_f"))
     for k, other in (
         ("r1_ohm", "r2_ohm"),
@@ -84,4 +84,4 @@ def test_the_branches_are_ordered_fast_then_slow_at_every_node_and_each_node_kee
         np.testing.assert_array_equal(tables[k][crossed], before[other][crossed])
         np.testing.assert_array_equal(tables[k][~crossed], before[k][~crossed])
     np.testing.assert_array_equal(tables["r0_ohm"], before["r0_ohm"])
-    assert order_branches(tables) == []  # ordered stays ordered
+    assert order_branches(tables, axes) == []  # ordered stays ordered

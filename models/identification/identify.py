@@ -4,12 +4,13 @@ Pipeline: each log is segmented into levels of pulses and rests and every level 
 (`log_fit`, `level_fit`), giving R0 (instantaneous step), R1/C1 (fast branch) and C2 with
 R2 = tau2/C2 (slow branch) per pulse, and the rested OCV; pulses are grouped by |current|
 into the current axis and mapped onto the SOC x temperature grid through the TECM's own
-bilinear interpolation (`rc_tables`), the fast branch first at every node; the current dependence is kept as a table or fitted
-with the Butler-Volmer shape per SOC x T; OCV(SOC, T) comes from the rested points, filled
-between them from the SOC-step discharges (`ocv_curve`), and dOCV/dT from OCV across the
-temperatures. Failed pulses are left out and their nodes filled by interpolation;
-everything that happened goes into the report (`report`), with the protocol each log
-was found to follow (`protocol`: nothing about it is configured).
+bilinear interpolation (`rc_tables`), the fast branch first at every node; the current
+dependence is kept as a table or fitted with the Butler-Volmer shape per SOC x T;
+OCV(SOC, T) comes from the rested points, filled between them from the SOC-step
+discharges (`ocv_curve`), and dOCV/dT from OCV across the temperatures. Failed pulses
+are left out and their nodes filled by interpolation; everything that happened goes into
+the report (`report`), with the protocol each log was found to follow (`protocol`:
+nothing about it is configured).
 
 The logs are fitted independently (`fit_logs`); a caller may pass a parallel `map`
 (the command line runs one process per log on a multi-core machine), which gives the
@@ -123,7 +124,7 @@ def _identify(
 ) -> Identification:
     axes = grid_axes(per_log)
     tables, filled_nodes = rc_tables(axes)
-    swapped = order_branches(tables)
+    swapped = order_branches(tables, axes)
     bv, bv_residual = ({}, {})
     if current_dependence == "butler_volmer":
         bv, bv_residual = butler_volmer_tables(axes, tables)
@@ -164,14 +165,7 @@ def _identify(
         curve.soc, curve.temp_c, np.round(curve.ocv_v, 6), np.round(curve.docv_dt_v_per_k, 9), meta
     )
     cell = with_arrhenius_nodes(cell)
-    report["grid"]["branches_swapped"] = [
-        {
-            "soc": float(axes.soc[n.pop("soc_index")]),
-            "temp_c": float(axes.temp_c[n.pop("temp_index")]),
-            **n,
-        }
-        for n in swapped
-    ]
+    report["grid"]["branches_swapped"] = swapped
     report["grid"]["temp_c_written"] = cell.temp_axis_c.tolist()
     report["grid"]["temp_nodes"] = (
         "tested temperatures, and between them nodes on the Arrhenius curve (ln R linear in "

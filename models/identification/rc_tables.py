@@ -87,7 +87,9 @@ def rc_tables(
     return tables, filled_nodes
 
 
-def order_branches(tables: dict[str, NDArray[np.float64]]) -> list[dict[str, float]]:
+def order_branches(
+    tables: dict[str, NDArray[np.float64]], axes: GridAxes
+) -> list[dict[str, float]]:
     """Swap the two RC branches, in place, at every (SOC, T) node whose first branch is the
     slower one (mean tau over current), so branch 1 is the fast one everywhere; the nodes
     swapped. Each node alone is the same model either way, but the TECM interpolates each
@@ -102,7 +104,7 @@ def order_branches(tables: dict[str, NDArray[np.float64]]) -> list[dict[str, flo
         tables[a][swap] = tables[b][swap]
         tables[b][swap] = first
     return [
-        {"soc_index": int(i), "temp_index": int(j), "tau1_s": float(tau1[i, j]),
+        {"soc": float(axes.soc[i]), "temp_c": float(axes.temp_c[j]), "tau1_s": float(tau1[i, j]),
          "tau2_s": float(tau2[i, j])}
         for i, j in zip(*np.nonzero(swap), strict=True)
     ]  # fmt: skip
