@@ -155,6 +155,27 @@ def test_consistent_on_its_own_model_normalised_innovations_are_chi_square():
     assert spd(est.P)
 
 
+def test_without_measurements_the_estimate_is_the_open_loop_despite_uncertain_factors():
+    """The estimate runs on its most probable state, not on the sigma points' average: with
+    nothing to learn from, wide priors on the resistance, cooling and capacity factors leave
+    it on the cell file's TECM (the sigma points' mean ended 60 mK away from it here)."""
+    tecm, _t, current, _traj = truth_run(1500, cooling=2.0)
+    cfg = EstimatorConfig(use_voltage=False, use_temp_sensor=False, use_soc_bms=False)
+    est = Estimator(tecm, cfg)
+    first = est.step(1.0, 0.0, NAN, NAN, NAN, 70.0, 25.0)  # soaked, SOC from the BMS
+    assert first.initialised and first.cooling_scale == 1.0
+    state = tecm.rest_state(0.7, 25.0)
+    worst_k = worst_soc = 0.0
+    for i_pack in current:
+        e = est.step(1.0, i_pack, NAN, NAN, NAN, NAN, 25.0)
+        state = tecm.step(state, i_pack / PACK.parallel, 1.0, 25.0 + KELVIN).state
+        worst_k = max(worst_k, abs(e.temp_c + KELVIN - state.temp_k))
+        worst_soc = max(worst_soc, abs(e.soc - state.soc))
+    assert worst_k < 1e-9 and worst_soc < 1e-12
+    assert state.temp_k - (25.0 + KELVIN) > 0.5  # a drive that heats, so it could fail
+    assert e.temp_sigma_k > 0.05 and e.cooling_scale_sigma > 0.3  # and the filter is unsure
+
+
 def test_learns_resistance_factor_of_a_mis_set_cell_from_voltage():
     from packtherm.models.estimation import perturb_cell
 

@@ -1,7 +1,8 @@
 """Kalman-corrected TECM: the 1 Hz loop's temperature and SOC estimate.
 
 An unscented Kalman filter whose process model is one `Tecm.step` of all sigma points at
-once (`Tecm.step_many`) with the tick's end and RMS current; its state is the cell's
+once (`Tecm.step_many`) with the tick's end and RMS current, the predicted mean being the
+central sigma point (`_central_transform`); its state is the cell's
 [SOC, U_RC1, U_RC2, T] plus ln of a resistance factor, ln of a cooling factor (with
 cooling), the sensor's temperature (a lagged sensor) and its offset (if it is learned):
 see `layout.py`. Measurements, each optional and each with its own noise:
@@ -306,8 +307,7 @@ class Estimator:
             phi = math.exp(-dt / cfg.soc_bms_bias_tau_s)
             sig[:, self._i_bb] *= phi
             q[self._i_bb] = cfg.soc_bms_bias_sigma**2 * (1.0 - phi * phi)
-        x_pred, p_pred = unscented_transform(sig, self._sp.wm, self._sp.wc, np.diag(q))
-        self.x, self.P = x_pred, p_pred
+        self.x, self.P = _central_transform(sig, self._sp.wm, self._sp.wc, np.diag(q))
         self._sig = sig
         self.counters["predicted"] += 1
         return res.voltage_v if self._i_vb is None else res.voltage_v + sig[:, self._i_vb]
@@ -443,32 +443,22 @@ class Estimator:
         (_, r1, r2, _, _), _ = cell.rc_at(soc, t_guess_k - KELVIN, i_abs)
         p[1, 1] = cfg.u_rc_init_sigma_v**2 + (i_abs * r1) ** 2
         p[2, 2] = cfg.u_rc_init_sigma_v**2 + (i_abs * r2) ** 2
-        # (index, prior sigma of ln f, which mean is 1; see `_factor`): the resistance
-        # factor's mean, so the expected heat (linear in r) is the cell file's; the capacity
-        # factor's harmonic mean, so the expected SOC change (~ 1/capacity) is; the cooling
-        # factor's median: a temperature rise goes between c (early) and 1/c (steady), and
-        # the median biases it least either way (measured on the training drives)
-        factors = (
-            (self._i_r, cfg.r_scale_init_sigma, _MEAN),
-            (self._i_c, cfg.cooling_scale_init_sigma, _MEDIAN),
-            (self._i_q, cfg.capacity_scale_init_sigma, _HARMONIC),
-        )
-        # (index, prior sigma, kept on a restart): a learned sensor offset is calibration and
-        # is kept; the voltage and BMS biases are restarted with the rest of the state
-        others = (
+        # (index, prior sigma, kept on a restart): the factors start with ln f = 0, at the
+        # cell file's values (the estimate runs on the central point, `_central_transform`);
+        # they and a learned sensor offset are what was learned and are kept on a restart,
+        # the voltage and BMS biases are restarted with the rest of the state
+        priors = (
+            (self._i_r, cfg.r_scale_init_sigma, True),
+            (self._i_c, cfg.cooling_scale_init_sigma, True),
+            (self._i_q, cfg.capacity_scale_init_sigma, True),
             (self._i_off, cfg.sensor_offset_sigma_k, True),
             (self._i_vb, cfg.voltage_bias_sigma_v, False),
             (self._i_bb, cfg.soc_bms_bias_sigma, False),
         )
-        for i, sd, kept in others:
+        for i, sd, kept in priors:
             if i is not None:
                 x[i] = self.x[i] if keep and kept else 0.0
                 p[i, i] = sd * sd
-        for i, sd, kind in factors:  # ln f ~ N(-kind sd^2/2, sd^2): that mean is 1, or kept
-            if i is not None:
-                v = sd * sd
-                x[i] = self.x[i] + kind * 0.5 * (self.P[i, i] - v) if keep else -kind * 0.5 * v
-                p[i, i] = v
         if soaked:
             self._set_temperature(x, p, t_guess_k, cfg.soak_sigma_k**2, _SOAK_LEAD_VAR_K2)
         else:  # under load a lagging sensor may trail the cell by ~0.1 K
@@ -518,9 +508,9 @@ class Estimator:
                 _NAN,
                 {}, dict(self.ages_s), self.counters["resets"], 0.0,
             )  # fmt: skip
-        r, r_sd = _factor(x, p, self._i_r, _MEAN)
-        c, c_sd = _factor(x, p, self._i_c, _MEDIAN)
-        q, q_sd = _factor(x, p, self._i_q, _HARMONIC)
+        r, r_sd = _factor(x, p, self._i_r)
+        c, c_sd = _factor(x, p, self._i_c)
+        q, q_sd = _factor(x, p, self._i_q)
         off = float(x[self._i_off]) if self._i_off is not None else self.config.sensor_offset_k
         return Estimate(
             True,
@@ -595,6 +585,26 @@ class Estimator:
         return est
 
 
+def _central_transform(sig, wm, wc, q) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The predicted state is the central sigma point, the TECM stepped at the estimate
+    itself; its covariance is the unscented one plus the squared distance of that point from
+    the sigma points' mean (the spread about the point the estimate is, not about a mean it
+    is not).
+
+    Why not the unscented mean: a factor held as its logarithm is skewed, and the mean over
+    sigma points runs the TECM on the factor's average over its prior, not on its most
+    probable value. With the cooling prior's sigma of 0.5 in ln c that is an hA about 15 %
+    above the cell file's until readings say otherwise, and a nominal cell's estimate drifts
+    away from an open loop that was right (measured: 15.0 against 2.4 mK RMSE on a cooled
+    bus drive with a 1 degC sensor; 1.8 mK with the central point).
+    """
+    x_mean, p_ut = unscented_transform(sig, wm, wc, q)
+    x = sig[0].copy()
+    d = x - x_mean
+    p_ut += d[:, None] * d
+    return x, p_ut
+
+
 def _finite(v: Any) -> float:
     """float(v) if it is a finite number, else NaN (never raises)."""
     try:
@@ -604,17 +614,11 @@ def _finite(v: Any) -> float:
     return f if math.isfinite(f) else _NAN
 
 
-_MEAN, _MEDIAN, _HARMONIC = 1.0, 0.0, -1.0
-
-
-def _factor(x, p, i: int | None, kind: float) -> tuple[float, float]:
-    """A factor held as its logarithm, ln f ~ N(m, v): exp(m + kind v/2) and its 1-sigma.
-
-    kind `_MEAN` (+1) is E[f], `_MEDIAN` (0) exp(m), `_HARMONIC` (-1) 1/E[1/f]: the one that
-    sets what the factor acts on in expectation (see `_try_initialise`); all start at 1.
-    """
+def _factor(x, p, i: int | None) -> tuple[float, float]:
+    """A factor held as its logarithm, ln f ~ N(m, v): exp(m), the value the estimate runs
+    on (`_central_transform`; the median of f), and its 1-sigma; 1 where not learned."""
     if i is None:
         return 1.0, 0.0
     v = p[i, i]
-    f = math.exp(x[i] + kind * 0.5 * v)
-    return f, f * math.sqrt(math.expm1(v))
+    f = math.exp(x[i])
+    return f, f * math.exp(0.5 * v) * math.sqrt(math.expm1(v))
