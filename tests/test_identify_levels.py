@@ -93,3 +93,50 @@ def test_a_stalled_fit_ends_after_the_long_ones_limit_and_a_falling_one_runs_on(
     n = STALL_AFTER_ITERATIONS + 50
     creep = [10.0 * 0.95**k for k in range(n)] + [1e-9 * (1 - 1e-6 * k) for k in range(400)]
     assert _feed(creep) == n + STALL_ITERATIONS + 1
+
+
+def test_merged_relaxation_gives_the_scan_of_every_sample():
+    """The relaxation's unfitted samples are merged into single decay steps: the voltage at
+    every sample the fit sees is what the full 1 Hz scan gives, for any parameter set,
+    here in a cell that cools during the relaxation (tau follows the temperature)."""
+    import dataclasses
+
+    from packtherm.deploy import bundled
+    from packtherm.models.cell.params import load_cell_parameters
+    from packtherm.models.identification.level_fit import (
+        FitSettings,
+        LogArrays,
+        _edge_r0,
+        _parameters,
+        _problem,
+        _relaxation_window,
+    )
+    from packtherm.models.identification.level_model import SLOPE_DEFAULTS
+    from packtherm.models.protocols.synth import synthesize_hppc
+
+    cell = load_cell_parameters(bundled("cells/lfp-20ah.yaml"))
+    log = synthesize_hppc(cell, 25.0, PROTOCOL, cooling_w_per_k=0.3)
+    arrays = LogArrays(log["time_s"], log["current_a"], log["voltage_v"],
+                       log["soc_pct"] / 100.0, log["temp_c"])  # fmt: skip
+    level = find_levels(segment_runs(arrays.t, arrays.i))[0][1]
+    settings = FitSettings()
+    window = _relaxation_window(arrays.t, level, settings)
+    every = dataclasses.replace(window, r_fit=np.arange(level.relax.start, level.relax.stop))
+    fits = _edge_r0(arrays, level)
+    merged = _problem(arrays, level, window, fits, None, {})
+    full = _problem(arrays, level, every, fits, None, {})
+    assert merged.merged is not None and full.merged is None
+    assert len(merged.idx) < len(full.idx) / 5  # a long relaxation, a few fitted samples
+    assert np.ptp(arrays.temp_c[level.relax.start : level.relax.stop]) > 0.01  # it cools
+    vec, _ = _parameters(arrays, level, window, merged, fits, settings, None, {})
+    rng = np.random.default_rng(3)
+    lo, hi = vec.bounds()
+    first = vec.index("r1_0")
+    for _ in range(5):
+        x = vec.start() * np.exp(0.3 * rng.normal(size=len(lo)))
+        x = np.clip(x, lo, hi)
+        d = {**vec.unpack(x, SLOPE_DEFAULTS), "alpha": 0.05, "beta1": 2.0, "alpha2": -0.03}
+        v_merged = merged.simulate(d, merged.pulse_rows(x, first))[0]
+        v_full = full.simulate(d, full.pulse_rows(x, first))[0]
+        at = np.searchsorted(full.idx, merged.idx)
+        assert np.max(np.abs(v_merged - v_full[at])) < 1e-13

@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from .level_model import SLOPE_DEFAULTS, LevelProblem, SlowHistory, _factor
+from .level_model import SLOPE_DEFAULTS, LevelProblem, MergedRests, SlowHistory, _factor
 from .param_vector import ParameterVector
 from .segments import IdentificationError, Level
 
@@ -321,8 +321,9 @@ def _problem(
     history: SlowHistory | None,
     exclude: dict[int, tuple[float, float]],
 ) -> LevelProblem:
-    """The scan over the relaxation and the pulses: steps n -> n+1 from m0 to stop - 1;
-    the samples of `exclude`d pulses are left out of the residual."""
+    """The scan over the relaxation and the pulses: steps n -> n+1 from m0 to stop - 1,
+    the relaxation's unfitted samples merged away (`MergedRests`); the samples of
+    `exclude`d pulses are left out of the residual."""
     t, i, _, soc, temp_c = log
     pulses, m0, n0 = level.pulses, w.m0, w.n0
     stop = level.stop
@@ -330,8 +331,6 @@ def _problem(
     cls = np.full(stop - m0, -1, dtype=int)  # pulse number of each sample, -1 in rests
     for j, (p, _) in enumerate(pulses):
         cls[p.start - m0 : p.stop - m0] = j
-    step_cls = np.maximum(cls[1:], cls[:-1])  # a step touching a pulse belongs to it
-    c = np.maximum(step_cls, 0)
     keep = np.zeros(len(idx) - 1, dtype=bool)  # residual samples idx[1:]
     keep[w.r_fit[w.r_fit > m0] - m0 - 1] = True  # log-spaced samples of the relaxation
     keep[n0 - m0 :] = True  # every sample from the rested instant on
@@ -342,13 +341,19 @@ def _problem(
         keep[p.start - m0 - 1 : r.stop - m0 - 1] = False
     s_rel = soc - soc[n0]
     d_temp = temp_c - temp_c[n0]  # temperature relative to the rested instant
+    held = _held_samples(keep, cls, n0 - m0)
+    merged = _merged_rests(held, np.diff(t[idx]), s_rel[idx[:-1]], d_temp[idx[:-1]])
+    idx, keep, cls = idx[held], keep[held[1:] - 1], cls[held]
+    step_cls = np.maximum(cls[1:], cls[:-1])  # a step touching a pulse belongs to it
+    c = np.maximum(step_cls, 0)
     r0_samples = np.zeros(len(idx))
     s_end_samples = np.zeros(len(idx))
     t_end_samples = np.zeros(len(idx))
-    for j, (p, _) in enumerate(pulses):
-        r0_samples[p.start - m0 : p.stop - m0] = fits[j].r0_ohm
-        s_end_samples[p.start - m0 : p.stop - m0] = fits[j].soc_r0 - soc[n0]
-        t_end_samples[p.start - m0 : p.stop - m0] = fits[j].temp_r0_c - temp_c[n0]
+    for j, f in enumerate(fits):
+        on = cls == j
+        r0_samples[on] = f.r0_ohm
+        s_end_samples[on] = f.soc_r0 - soc[n0]
+        t_end_samples[on] = f.temp_r0_c - temp_c[n0]
     s_mid = np.array([f.soc - soc[n0] for f in fits])
     t_mid = np.array([f.temp_c - temp_c[n0] for f in fits])
     s_step, temp_step = s_rel[idx[:-1]], d_temp[idx[:-1]]
@@ -374,7 +379,32 @@ def _problem(
         t_end_samples=t_end_samples,
         n_pulses=len(pulses),
         history=history,
+        merged=merged,
     )
+
+
+def _held_samples(keep: NDArray[np.bool_], cls: NDArray[np.int64], n_rested: int) -> NDArray:
+    """Scan positions the merged scan keeps: the first, every fitted sample, every sample
+    from the rested instant on and both ends of every step that touches a pulse."""
+    held = np.zeros(len(cls), dtype=bool)
+    held[0] = True
+    held[1:] |= keep
+    held[n_rested:] = True
+    in_pulse = np.maximum(cls[1:], cls[:-1]) >= 0
+    held[:-1] |= in_pulse
+    held[1:] |= in_pulse
+    return np.flatnonzero(held)
+
+
+def _merged_rests(held: NDArray, dt: NDArray, s_step: NDArray, temp_step: NDArray):
+    """The `MergedRests` of the steps between held positions, or None if none is merged."""
+    gaps = np.diff(held)
+    steps = np.flatnonzero(gaps > 1)
+    if not len(steps):
+        return None
+    fine = np.concatenate([np.arange(held[k], held[k + 1]) for k in steps])
+    starts = np.concatenate([[0], np.cumsum(gaps[steps])[:-1]])
+    return MergedRests(steps, starts, dt[fine], s_step[fine], temp_step[fine])
 
 
 def _parameters(
@@ -419,9 +449,10 @@ def _parameters(
         # otherwise only the pulses' early ramp sets C2, and R2 = tau2 / C2 extrapolates a
         # slow overpotential that the relaxation after the step lacks
         vec.remove("u20")
-    s_rel = problem.s_idx
+    rows = np.arange(problem.idx[0], problem.idx[-1] + 1)  # every sample the scan spans
+    s_rel = log.soc[rows] - log.soc[w.n0]
     d_temp = temp_c - temp_c[w.n0]
-    warms = bool(np.any(np.abs(d_temp[np.concatenate([w.r_fit, problem.idx])]) > 1e-3))
+    warms = bool(np.any(np.abs(d_temp[np.concatenate([w.r_fit, rows])]) > 1e-3))
     if problem.history is not None:
         warms = warms or bool(np.any(np.abs(problem.history.d_temp) > 1e-3))
     moves = bool(np.any(np.abs(s_rel) > 1e-6))
@@ -527,7 +558,8 @@ def _diagnose(
         tau2 = float(d["tau2r"] * _factor(d["beta2"], s_mid) * _factor(d["alpha2"], t_mid))
         f.r1_ohm, f.tau1_s, f.c1_f = float(r1), float(tau1), float(tau1 / r1)
         f.c2_f, f.tau2_s, f.r2_ohm = float(d["c2"]), float(tau2), float(tau2 / d["c2"])
-        a, b = p.start - w.m0 + 1, r.stop - w.m0  # the pulse (after its first sample) and its rest
+        # the pulse (after its first sample) and its rest
+        a, b = problem.position(p.start) + 1, problem.position(r.stop - 1) + 1
         e = err[a:b]
         vv = log.v[problem.idx[a:b]]
         f.rmse_v = float(np.sqrt(np.mean(e**2)))

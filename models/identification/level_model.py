@@ -1,7 +1,8 @@
 """One SOC level's fit problem: the samples the TECM's exact 2-RC equations run through and
 the terminal voltage they give for a parameter set (the model behind `level_fit`).
 
-The scan covers the level's relaxation (log-spaced samples) and every sample from the
+The scan covers the level's relaxation (log-spaced samples, the runs of unfitted ones
+between them merged into exact decay steps: `MergedRests`) and every sample from the
 rested instant on, with the current linear over each step (as `Tecm`). Within the level,
 OCV = OCV0 + k- (s - s0)- + k+ (s - s0)+ + theta (T - T0) (plus q- (s - s0)-^2 + q+ (s -
 s0)+^2 where the pulses move SOC further than `level_fit.CURVATURE_SOC` from s0: a 30 s
@@ -53,6 +54,23 @@ class SlowHistory:
 
 
 @dataclass(frozen=True)
+class MergedRests:
+    """Runs of rest steps whose inner samples are not fitted, each run one scan step.
+
+    In a rest both branches carry no current (R1 = R2 = 0 there), so over a run U decays
+    by exactly exp(-sum of dt / tau) with tau at each fine step's SOC and temperature; the
+    fine steps' own values are kept so that sum is the one the 1 Hz scan would multiply
+    out (a long relaxation at 1 Hz is thousands of steps, of which ~80 are fitted).
+    """
+
+    steps: NDArray[np.int64]  # the scan steps that stand for a run
+    starts: NDArray[np.int64]  # where each run begins in the arrays below (`np.add.reduceat`)
+    dt: NDArray[np.float64]  # the runs' fine steps, run after run
+    s_step: NDArray[np.float64]
+    temp_step: NDArray[np.float64]
+
+
+@dataclass(frozen=True)
 class LevelProblem:
     """Arrays over the scan's samples idx (steps n -> n+1); see the module docstring."""
 
@@ -77,6 +95,11 @@ class LevelProblem:
     t_end_samples: NDArray[np.float64]
     n_pulses: int
     history: SlowHistory | None
+    merged: MergedRests | None = None
+
+    def position(self, row: int) -> int:
+        """Where log row `row` (one the scan holds) sits in the scan."""
+        return int(np.searchsorted(self.idx, row))
 
     def pulse_rows(self, x: NDArray[np.float64], first: int) -> NDArray[np.float64]:
         """(R1, tau1) of each pulse, shape (n_pulses, 2), from the solver's vector whose
@@ -111,6 +134,13 @@ class LevelProblem:
         )
         tau2 = t2r * _factor(d["beta2"], s_step) * _factor(d["alpha2"], self.temp_step)
         r2 = np.where(self.rest, 0.0, tau2 / d["c2"])
+        m = self.merged
+        if m is not None:  # a merged run decays by the sum of its fine steps' dt / tau
+            rest1 = _factor(al, m.temp_step) * (t1r * _factor(d["beta1"], m.s_step))
+            rest2 = t2r * _factor(d["beta2"], m.s_step) * _factor(d["alpha2"], m.temp_step)
+            dt_run = self.dt[m.steps]
+            tau1[m.steps] = dt_run / np.add.reduceat(m.dt / rest1, m.starts)
+            tau2[m.steps] = dt_run / np.add.reduceat(m.dt / rest2, m.starts)
         u1 = rc_scan(d["u10"], self.i0, self.i1, r1, tau1, self.dt)
         u2 = rc_scan(self._u2_entering(d), self.i0, self.i1, r2, tau2, self.dt)
         # the TECM evaluates R0 at the SOC of the step's start
