@@ -41,10 +41,14 @@ def table_cell(base: CellParameters) -> CellParameters:
     return dataclasses.replace(base, current_dependence="table", tables=t, butler_volmer={})
 
 
+LEVELS = np.arange(1, 11) / 10  # the default protocol's SOC levels
+
+
 def relative_errors(found: CellParameters, truth: CellParameters, r2_at_rest: bool, soc=None):
-    """Max |relative error| per parameter over the identified grid (SOC x tested T x |I|;
-    the nodes between the tested temperatures follow Arrhenius, see arrhenius_nodes)."""
-    soc = found.soc_axis if soc is None else soc
+    """Max |relative error| per parameter over the identified levels (SOC levels x tested T x
+    |I|; the nodes between them follow a PCHIP in SOC and Arrhenius in T, see soc_nodes and
+    arrhenius_nodes, where the TECM-made truth interpolates linearly)."""
+    soc = LEVELS if soc is None else soc
     temps = found.metadata["identification"]["temperatures_c"]
     s, t, i = np.meshgrid(soc, temps, found.current_axis_a, indexing="ij")
     s, t, i = s.ravel(), t.ravel(), i.ravel()
@@ -71,14 +75,15 @@ def test_round_trip_table_mode(default_cell):
     err = relative_errors(result.cell, truth, r2_at_rest=False)
     assert result.report["summary"]["pulses_failed"] == 0
     assert result.report["summary"]["min_r_squared"] > 0.9999
-    assert np.allclose(result.cell.soc_axis, np.arange(1, 11) / 10)  # the protocol's levels
+    axis = result.cell.soc_axis  # the protocol's levels, and nodes 0.05 apart between them
+    assert np.allclose(axis, np.arange(2, 21) / 20) and set(LEVELS) <= set(axis.tolist())
     assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["R2"] < 0.02, err
     assert err["C1"] < 0.10 and err["C2"] < 0.10, err
     # rested OCV back exactly, dOCV/dT from the two temperatures
-    for s in result.cell.soc_axis:
+    for s in LEVELS:
         for temp in (25.0, 35.0):
             assert abs(result.cell.ocv_at(s, temp) - truth.ocv_at(s, temp)) < 2e-5
-    soc = result.cell.soc_axis[1:-1]
+    soc = LEVELS[1:-1]
     assert np.allclose(result.cell.docv_dt_at_many(soc), truth.docv_dt_at_many(soc), atol=5e-6)
 
 
@@ -89,7 +94,7 @@ def test_round_trip_butler_volmer_default_set(default_cell):
     found = result.cell
     assert found.current_dependence == "butler_volmer"
     # R2 is compared with the truth's R2 at rest (relaxation), see identification.level_fit
-    soc = found.soc_axis
+    soc = LEVELS
     err = relative_errors(found, default_cell, r2_at_rest=True)
     assert err["R0"] < 0.02 and err["R1"] < 0.02 and err["R2"] < 0.02, err
     assert err["C1"] < 0.10 and err["C2"] < 0.10, err
@@ -106,7 +111,7 @@ def test_round_trip_butler_volmer_default_set(default_cell):
         for temp in (15.0, 35.0)
     )
     assert worst < 6e-3
-    assert len(found.ocv_soc_axis) > len(found.soc_axis) + 10  # the ends were filled
+    assert len(found.ocv_soc_axis) > len(LEVELS) + 10  # the ends were filled
 
 
 @pytest.mark.slow

@@ -40,6 +40,7 @@ from .protocol import detect_protocol
 from .rc_tables import butler_volmer_tables, grid_axes, order_branches, rc_tables
 from .report import Capacity, RcResult, build_report
 from .segments import IdentificationError
+from .soc_nodes import with_soc_nodes
 
 __all__ = [
     "CURRENT_DEPENDENCES",
@@ -164,9 +165,14 @@ def _identify(
     cell = make_cell(
         curve.soc, curve.temp_c, np.round(curve.ocv_v, 6), np.round(curve.docv_dt_v_per_k, 9), meta
     )
-    cell = with_arrhenius_nodes(cell)
+    cell = with_arrhenius_nodes(with_soc_nodes(cell))
     report["grid"]["branches_swapped"] = swapped
     report["grid"]["temp_c_written"] = cell.temp_axis_c.tolist()
+    report["grid"]["soc_written"] = cell.soc_axis.tolist()
+    report["grid"]["soc_nodes"] = (
+        "the HPPC levels, and between them nodes on a monotone cubic (PCHIP) of ln R through "
+        "the levels, so the TECM's linear interpolation follows their bend"
+    )
     report["grid"]["temp_nodes"] = (
         "tested temperatures, and between them nodes on the Arrhenius curve (ln R linear in "
         "1/T) through each pair of neighbours, so the TECM's linear interpolation follows it"
