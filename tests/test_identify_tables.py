@@ -85,3 +85,19 @@ def test_the_branches_are_ordered_fast_then_slow_at_every_node_and_each_node_kee
         np.testing.assert_array_equal(tables[k][~crossed], before[k][~crossed])
     np.testing.assert_array_equal(tables["r0_ohm"], before["r0_ohm"])
     assert order_branches(tables, axes) == []  # ordered stays ordered
+
+
+def test_a_node_seen_only_from_far_away_is_filled_not_fitted():
+    """A level whose pulses all failed leaves its node with only the neighbours' pulses
+    drifting towards it (hat weights ~0.17 each). Fitted, that node takes any value that
+    helps the neighbours' residuals (long-pulses' SOC 0.1, 35 C, 80 A node sat at the
+    bound, 0.25 mOhm against 2.36 at 40 A); it is filled from its neighbours instead."""
+    from packtherm.models.identification.grid import fit_grid
+
+    soc_axis, temp_axis = np.array([0.1, 0.2, 0.3]), np.array([25.0])
+    soc = np.array([0.183, 0.183, 0.2, 0.3, 0.3])  # two pulses drifted down from 0.2
+    r = np.array([2.3e-3, 2.1e-3, 2.0e-3, 1.8e-3, 1.8e-3])  # noisy: they disagree
+    grid, filled = fit_grid(soc_axis, temp_axis, soc, np.full(5, 25.0), r)
+    assert filled[0, 0] and not filled[1:, 0].any()
+    assert grid[0, 0] == grid[1, 0]  # the end node takes its neighbour's value (clamped)
+    assert 1.5e-3 < grid[0, 0] < 3e-3

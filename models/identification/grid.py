@@ -17,7 +17,11 @@ from scipy.optimize import least_squares, lsq_linear
 
 from ..cell.params import butler_volmer_factor_many
 
-MIN_SUPPORT = 0.3  # total hat weight below which a node counts as unmeasured
+# total hat weight below which a node counts as unmeasured: at least half a pulse near it.
+# At 0.3 two pulses that drifted 17 % of the way from the next level (a level whose own
+# pulses all failed) made a node 'measured', and the least squares put it at its bound
+# (long-pulses, SOC 0.1, 80 A: 0.25 mOhm against 2.36 at 40 A)
+MIN_SUPPORT = 0.5
 
 
 def _hat(axis: NDArray[np.float64], x: NDArray[np.float64]) -> NDArray[np.float64]:
