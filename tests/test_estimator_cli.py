@@ -120,3 +120,20 @@ def test_bad_config_file_names_the_field(tmp_path, capsys):
     cfg.write_text("no_such_setting: 1\n")
     assert main([*argv, "--config", str(cfg)]) == 2
     assert "unknown estimator setting(s): no_such_setting" in capsys.readouterr().err
+
+
+def test_a_factor_far_from_one_warns_which_input_to_check(tmp_path, capsys):
+    """The drive's pack given as 160S20P instead of 160S5P: each cell seems to carry a
+    quarter of its current, and the filter explains the heat with a resistance factor of
+    about 3. The estimate may still be close; the user is told which input to check."""
+    out = tmp_path / "wrong-pack"
+    argv = ["estimate", str(BUS_15C), "--pack", "160S20P", "--cooling", "0", "--out", str(out),
+            "--no-plot"]  # fmt: skip
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "learned resistance factor" in err and "check --cell and --pack (160S20P)" in err
+    assert len([line for line in err.splitlines() if "learned" in line]) >= 1
+    rep = json.loads((out / BUS_15C.name.removesuffix(".csv.gz") / "report.json").read_text())
+    assert not 0.5 < rep["end"]["r_scale"] < 2.0
+    _run(tmp_path, "right-pack")
+    assert "learned" not in capsys.readouterr().err

@@ -33,7 +33,7 @@ from packtherm.models.estimation.replay import (
 from packtherm.models.param_file import read_yaml_mapping
 
 from ..errors import UserError
-from ..notes import warn_grid
+from ..notes import warn, warn_grid
 from ..plot_estimate import plot_estimate
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
@@ -211,6 +211,7 @@ def run(args: argparse.Namespace) -> int:
             f"(max {t['estimate']['max']:.3f} K); SOC RMSE {res.report['soc_pct']['estimate']['rmse']:.2f} %; "
             f"r_scale {res.report['end']['r_scale']:.3f}; {res.report['cost_per_tick_us']['median']:.0f} us/tick"
         )
+        warn_factors(args.command, name, res.report["end"], str(pack), args.cooling)
         summary.append({"drive": str(path), "dir": name, **{k: res.report[k] for k in
                         ("temperature_k", "soc_pct", "end", "resets", "cost_per_tick_us")},
                         "grid_excursions": drive_grid.to_dict()})  # fmt: skip
@@ -218,3 +219,24 @@ def run(args: argparse.Namespace) -> int:
     (out / "summary.json").write_text(json.dumps(doc, indent=1) + "\n")
     warn_grid(args.command, grid)
     return 0
+
+
+# a learned factor this far from 1 is more than ageing or identification error (the
+# benches' mis-set cells learn 1/1.3 and up to 2 on hA): the inputs likely do not match
+FACTOR_BAND = (0.5, 2.0)
+_FACTOR_HINTS = (
+    ("r_scale", "resistance", "--cell and --pack ({pack})"),
+    ("capacity_scale", "capacity", "--cell and --pack ({pack})"),
+    ("cooling_scale", "cooling", "--cooling ({cooling:g} W/K per cell)"),
+)
+
+
+def warn_factors(command: str, drive: str, end: dict, pack: str, cooling: float) -> None:
+    """One warning per learned factor outside `FACTOR_BAND`, naming what to check."""
+    lo, hi = FACTOR_BAND
+    for key, what, check in _FACTOR_HINTS:
+        f = end.get(key, 1.0)
+        if not lo < f < hi:
+            hint = check.format(pack=pack, cooling=cooling)
+            warn(command, f"{drive}: learned {what} factor {f:.2f}, outside {lo:g}-{hi:g}: "
+                          f"check {hint} against this drive")  # fmt: skip
