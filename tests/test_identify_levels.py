@@ -140,3 +140,45 @@ def test_merged_relaxation_gives_the_scan_of_every_sample():
         v_full = full.simulate(d, full.pulse_rows(x, first))[0]
         at = np.searchsorted(full.idx, merged.idx)
         assert np.max(np.abs(v_merged - v_full[at])) < 1e-13
+
+
+def test_the_slow_history_kept_between_evaluations_is_the_one_for_these_parameters():
+    """The history's U2 is kept for the last (tau2, C2, alpha2): every value handed out is
+    the one a fresh scan gives for the parameters asked, in any order of asking."""
+    import dataclasses
+
+    from packtherm.models.cell.exact_steps import rc_scan
+    from packtherm.models.identification.level_fit import (
+        FitSettings,
+        LogArrays,
+        _edge_r0,
+        _problem,
+        _relaxation_window,
+    )
+    from packtherm.models.identification.level_model import SlowHistory
+
+    t, i, levels, _ = _levels()
+    n = len(t)
+    arrays = LogArrays(t, i, np.full(n, 3.3), np.linspace(1.0, 0.7, n), np.full(n, 25.0))
+    level = levels[1]
+    window = _relaxation_window(t, level, FitSettings())
+    rng = np.random.default_rng(8)
+    steps = 300
+    hist = SlowHistory(
+        i0=rng.uniform(0, 40, steps), i1=rng.uniform(0, 40, steps), dt=np.ones(steps),
+        d_temp=rng.uniform(-1, 1, steps), weight=np.linspace(1, 0, steps), r2_above_ohm=2e-4,
+        tau2_above_s=300.0,
+    )  # fmt: skip
+    base = _problem(arrays, level, window, _edge_r0(arrays, level), None, {})
+    problem = dataclasses.replace(base, history=hist)
+
+    def fresh(tau2, c2, alpha2):
+        ft = np.maximum(1.0 + alpha2 * hist.d_temp, 1e-3)
+        r2 = ((1 - hist.weight) * (tau2 / c2) + hist.weight * hist.r2_above_ohm) * ft
+        tau = ((1 - hist.weight) * tau2 + hist.weight * hist.tau2_above_s) * ft
+        return rc_scan(0.0, hist.i0, hist.i1, r2, tau, hist.dt)[-1]
+
+    asks = [(400.0, 1e6, 0.0), (400.0, 2e6, 0.0), (400.0, 1e6, 0.0), (200.0, 1e6, 0.02)] * 2
+    got = [problem._u2_entering({"tau2r": a, "c2": b, "alpha2": c}) for a, b, c in asks]
+    assert got == [fresh(*a) for a in asks]
+    assert len(set(got)) == 3  # three different parameter sets, three different values

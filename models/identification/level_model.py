@@ -17,7 +17,7 @@ SOC step instead of being a free amplitude.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -28,6 +28,8 @@ from ..cell.exact_steps import rc_scan
 # solver with a steep slope over a wide range (30 s 4C pulses move SOC by 3 %) would
 # otherwise give a time constant of zero or below and the scan's exponentials overflow.
 FACTOR_FLOOR = 1e-3
+
+U2_CACHE_SIZE = 64  # history results kept per problem (`LevelProblem._u2_entering`)
 
 # Level parameters a problem may leave out, and their value when it does.
 SLOPE_DEFAULTS: Mapping[str, float] = dict.fromkeys(
@@ -96,6 +98,9 @@ class LevelProblem:
     n_pulses: int
     history: SlowHistory | None
     merged: MergedRests | None = None
+    _u2_cache: dict[tuple[float, float, float], float] = field(
+        default_factory=dict, compare=False, repr=False
+    )
 
     def position(self, row: int) -> int:
         """Where log row `row` (one the scan holds) sits in the scan."""
@@ -152,15 +157,26 @@ class LevelProblem:
         return ocv - self.i_idx * r0 - u1 - u2, u1, u2
 
     def _u2_entering(self, d: Mapping[str, float]) -> float:
-        """U2 at the scan's start: free (`u20`), or charged from rest by the history."""
+        """U2 at the scan's start: free (`u20`), or charged from rest by the history.
+
+        The history's scan (the level above's pulses and the SOC step, ~1000 steps at 1 Hz)
+        depends on three parameters only, so it is kept for their last values: of a
+        Jacobian's ~30 finite-difference columns, three move them.
+        """
         h = self.history
         if h is None:
             return d["u20"]
-        t2r = d["tau2r"]
-        l_ft = _factor(d["alpha2"], h.d_temp)
-        r2_h = ((1.0 - h.weight) * (t2r / d["c2"]) + h.weight * h.r2_above_ohm) * l_ft
-        tau2_h = ((1.0 - h.weight) * t2r + h.weight * h.tau2_above_s) * l_ft
-        return rc_scan(0.0, h.i0, h.i1, r2_h, tau2_h, h.dt)[-1]
+        t2r, c2, alpha2 = float(d["tau2r"]), float(d["c2"]), float(d["alpha2"])
+        key = (t2r, c2, alpha2)
+        cache = self._u2_cache
+        if key not in cache:
+            l_ft = _factor(alpha2, h.d_temp)
+            r2_h = ((1.0 - h.weight) * (t2r / c2) + h.weight * h.r2_above_ohm) * l_ft
+            tau2_h = ((1.0 - h.weight) * t2r + h.weight * h.tau2_above_s) * l_ft
+            if len(cache) >= U2_CACHE_SIZE:
+                cache.clear()
+            cache[key] = float(rc_scan(0.0, h.i0, h.i1, r2_h, tau2_h, h.dt)[-1])
+        return cache[key]
 
 
 def _factor(slope: float, x):
