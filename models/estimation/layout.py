@@ -3,8 +3,9 @@
 Always the cell's [soc, u_rc1_v, u_rc2_v, temp_k]; then, as the configuration and the
 TECM ask, ln of the resistance factor, ln of the cooling factor (only where there is
 cooling to scale), ln of the capacity factor (a faded cell), the sensor's own temperature (a lagged sensor) and the sensor's offset
-(an unknown offset to learn) a slow bias of the
-model's voltage (OCV error) and the BMS SOC's own slowly wandering error. The factors are held as logarithms so that a sigma point can
+(an unknown offset to learn), a slow bias of the
+model's voltage (OCV error; only beside a BMS SOC) and the BMS SOC's own slowly wandering
+error. The factors are held as logarithms so that a sigma point can
 never make a resistance or an hA negative, and a random walk in ln is a relative one.
 """
 
@@ -34,7 +35,11 @@ class StateLayout:
             names.append("sensor_temp_k")
         if config.sensor_offset_sigma_k > 0:
             names.append("sensor_offset_k")
-        if config.voltage_bias_sigma_v > 0:
+        if config.voltage_bias_sigma_v > 0 and config.use_soc_bms:
+            # beside a BMS SOC the bias takes the OCV's model error off the voltage; without
+            # one, on LFP's plateau (0.5 mV per % SOC at 44-64 %) a bias and an SOC error
+            # look alike and the bias kept voltage-only SOC 3-4 % off (measured: end error
+            # median 1.12 % -> 0.67 %, worst 15.8 % -> 2.7 % on the train and val drives)
             names.append("voltage_bias_v")
         if config.use_soc_bms and config.soc_bms_bias_sigma > 0:
             names.append("soc_bms_bias")
