@@ -46,7 +46,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import least_squares
 
-from .level_model import SLOPE_DEFAULTS, LevelProblem, MergedRests, SlowHistory, _factor
+from .level_model import SLOPE_DEFAULTS, LevelProblem, MergedRests, SlowHistory, slow_tau
 from .param_vector import ParameterVector
 from .segments import IdentificationError, Level
 
@@ -555,7 +555,7 @@ def _diagnose(
         f = fits[j]
         r1, tau1 = pp[j]
         s_mid, t_mid = f.soc - log.soc[w.n0], f.temp_c - log.temp_c[w.n0]
-        tau2 = float(d["tau2r"] * _factor(d["beta2"], s_mid) * _factor(d["alpha2"], t_mid))
+        tau2 = float(slow_tau(d, s_mid, t_mid))
         f.r1_ohm, f.tau1_s, f.c1_f = float(r1), float(tau1), float(tau1 / r1)
         f.c2_f, f.tau2_s, f.r2_ohm = float(d["c2"]), float(tau2), float(tau2 / d["c2"])
         # the pulse (after its first sample) and its rest

@@ -124,7 +124,7 @@ class LevelProblem:
         if d["q_below"] or d["q_above"]:  # curvature, for pulses that move SOC far
             ocv = ocv + d["q_below"] * below**2 + d["q_above"] * above**2
         c, s_step = self.pulse_of_step, self.s_step
-        t1r, t2r = d["tau1r"], d["tau2r"]
+        t1r = d["tau1r"]
         ft = _factor(al, self.temp_step)  # temperature factor of each step
         ft_mid = _factor(al, self.t_mid_step)
         tau1 = ft * np.where(
@@ -137,12 +137,12 @@ class LevelProblem:
             0.0,
             pp[c, 0] * _linear(d["gamma"], s_step, self.s_mid_step) * ft / ft_mid,
         )
-        tau2 = t2r * _factor(d["beta2"], s_step) * _factor(d["alpha2"], self.temp_step)
+        tau2 = slow_tau(d, s_step, self.temp_step)
         r2 = np.where(self.rest, 0.0, tau2 / d["c2"])
         m = self.merged
         if m is not None:  # a merged run decays by the sum of its fine steps' dt / tau
             rest1 = _factor(al, m.temp_step) * (t1r * _factor(d["beta1"], m.s_step))
-            rest2 = t2r * _factor(d["beta2"], m.s_step) * _factor(d["alpha2"], m.temp_step)
+            rest2 = slow_tau(d, m.s_step, m.temp_step)
             dt_run = self.dt[m.steps]
             tau1[m.steps] = dt_run / np.add.reduceat(m.dt / rest1, m.starts)
             tau2[m.steps] = dt_run / np.add.reduceat(m.dt / rest2, m.starts)
@@ -177,6 +177,12 @@ class LevelProblem:
                 cache.clear()
             cache[key] = float(rc_scan(0.0, h.i0, h.i1, r2_h, tau2_h, h.dt)[-1])
         return cache[key]
+
+
+def slow_tau(d: Mapping[str, float], s, temp):
+    """The slow branch's time constant at SOC `s` and temperature `temp` (both relative to
+    the rested instant): tau2 of the rest times its SOC and temperature factors."""
+    return d["tau2r"] * _factor(d["beta2"], s) * _factor(d["alpha2"], temp)
 
 
 def _factor(slope: float, x):
