@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 from packtherm.models.identification.level_fit import PulseFit
@@ -101,3 +103,70 @@ def test_a_node_seen_only_from_far_away_is_filled_not_fitted():
     assert filled[0, 0] and not filled[1:, 0].any()
     assert grid[0, 0] == grid[1, 0]  # the end node takes its neighbour's value (clamped)
     assert 1.5e-3 < grid[0, 0] < 3e-3
+
+
+def test_a_pulse_whose_rc_fit_failed_still_measures_r0():
+    """R0 comes from a pulse's voltage steps, not from its RC fit: a 4C pulse of 30 s that
+    no 2-RC shape follows fails its fit, yet its edges measured R0. Filling that node from
+    the other currents instead missed it (long-pulses, 15 C, SOC 0.88, 80 A: 2.34 mOhm
+    filled against 2.18 measured, 13 mV on the bus drive at 90 A)."""
+    low_r0 = 0.5 * R0
+    failed = [
+        dataclasses.replace(
+            _pulse(soc, 15.1, 80.0, r1=9.0, c1=1.0),
+            r0_ohm=low_r0,
+            r0_start_ohm=1.5 * low_r0,
+            r0_end_ohm=0.5 * low_r0,
+            r2_ohm=9.0,
+            problems=["R^2 0.99 below 0.999"],
+        )
+        for soc in (0.5, 0.7)
+    ]
+    fine = [_pulse(0.9, 15.1, 80.0)] + [_pulse(s, 25.1, 80.0) for s in (0.5, 0.7, 0.9)]
+    axes = _axes(failed + fine)
+    axes = GridAxes(axes.soc, axes.temp_c, np.array([10.0, 80.0]), axes.pulses)
+    tables, filled = rc_tables(axes)
+    # the failed pulses' R0 sets their nodes (15 C, 80 A, SOC 0.5 and 0.7) ...
+    # (at 15.1 C, 1 % of each pulse's weight falls on the 25 C node)
+    np.testing.assert_allclose(tables["r0_ohm"][:2, 0, 1], low_r0, rtol=0.02)
+    np.testing.assert_allclose(tables["r0_ohm"][2, :, 1], R0, rtol=0.02)
+    assert not any(n["parameter"] == "r0_ohm" for n in filled)
+    # ... their RC values (9 ohm) do not: those nodes are filled from SOC 0.9
+    np.testing.assert_allclose(tables["r1_ohm"][:2, 0, 1], R1, rtol=1e-6)
+    assert {(n["parameter"], n["soc"]) for n in filled if n["current_a"] == 80.0} == {
+        (k, s) for k in ("r1_ohm", "c1_f", "r2_ohm", "c2_f") for s in (0.5, 0.7)
+    }
+    # the end edges alone (the SOC-step fill's R0): only R0 differs
+    ends, _ = rc_tables(axes, r0_edge="end")
+    np.testing.assert_allclose(ends["r0_ohm"][:2, 0, 1], 0.5 * low_r0, rtol=0.05)
+    for key in ("r1_ohm", "c1_f", "r2_ohm", "c2_f"):
+        np.testing.assert_array_equal(ends[key], tables[key])
+
+
+def test_the_soc_step_fill_sees_the_end_edge_r0_and_nothing_else_changes():
+    """A SOC step's minutes of current see the surface after current has flowed, as a
+    pulse's end edge does: the provisional TECM that removes its overpotential takes R0
+    from the end edges (coarse-steps, 15 C, SOC 0.9: the mean of both edges put the OCV
+    2.7 mV high, the end edge 1.5 mV), with R0's Butler-Volmer terms refitted to it."""
+    from packtherm.models.identification.identify import _rc_result, _with_end_edge_r0
+
+    pulses = [
+        dataclasses.replace(_pulse(s, t, i), r0_start_ohm=(1.0 + 0.1 / i) * R0,
+                            r0_end_ohm=(1.0 - 0.1 / i) * R0, r0_ohm=R0 * (1.0 + 1.0 / i))
+        for s in (0.5, 0.7, 0.9) for t in (15.1, 25.1) for i in (10.0, 20.0, 40.0)
+    ]  # fmt: skip
+    axes = GridAxes(np.array([0.5, 0.7, 0.9]), np.array([15.0, 25.0]),
+                    np.array([10.0, 20.0, 40.0]), [(None, p) for p in pulses])  # fmt: skip
+    rc, _ = _rc_result(axes, "butler_volmer")
+    end = _with_end_edge_r0(axes, rc, "butler_volmer")
+    np.testing.assert_allclose(end.tables["r0_ohm"], rc_tables(axes, "end")[0]["r0_ohm"])
+    np.testing.assert_allclose(end.tables["r0_ohm"][0, 0], R0 * (1 - 0.1 / axes.current_a),
+                               rtol=0.01)  # fmt: skip
+    assert rc.tables["r0_ohm"][0, 0, 0] > 1.09 * R0  # the mean table is another one
+    for key in ("r1_ohm", "c1_f", "r2_ohm", "c2_f"):
+        assert end.tables[key] is rc.tables[key]
+    for key, value in end.butler_volmer.items():
+        if key.startswith("r0_"):  # refitted: the end edges fall with current, less
+            assert not np.allclose(value, rc.butler_volmer[key]), key
+        else:
+            assert value is rc.butler_volmer[key], key

@@ -8,7 +8,8 @@ bilinear interpolation (`rc_tables`), the fast branch first at every node; the c
 dependence is kept as a table or fitted with the Butler-Volmer shape per SOC x T;
 OCV(SOC, T) comes from the rested points, filled between them from the SOC-step
 discharges (`ocv_curve`), and dOCV/dT from OCV across the temperatures. Failed pulses
-are left out and their nodes filled by interpolation; everything that happened goes into
+are left out and their nodes filled by interpolation (their R0, measured at the edges,
+is kept); everything that happened goes into
 the report (`report`), with the protocol each log was found to follow (`protocol`:
 nothing about it is configured).
 
@@ -37,7 +38,7 @@ from .log_fit import LogFits, fit_log
 from .ocv import SOC_LAG_25C_S, SOC_LAG_Q10
 from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, SOC_STEP_METHODS, ocv_curve, rested_ocv
 from .protocol import detect_protocol
-from .rc_tables import butler_volmer_tables, grid_axes, order_branches, rc_tables
+from .rc_tables import GridAxes, butler_volmer_tables, grid_axes, order_branches, rc_tables
 from .report import Capacity, RcResult, build_report
 from .segments import IdentificationError
 from .soc_nodes import with_soc_nodes
@@ -124,16 +125,11 @@ def _identify(
     soc_lag_25c_s: float,
 ) -> Identification:
     axes = grid_axes(per_log)
-    tables, filled_nodes = rc_tables(axes)
-    swapped = order_branches(tables, axes)
-    bv, bv_residual = ({}, {})
-    if current_dependence == "butler_volmer":
-        bv, bv_residual = butler_volmer_tables(axes, tables)
-    rc = RcResult(tables, filled_nodes, bv, bv_residual)
+    rc, swapped = _rc_result(axes, current_dependence)
     capacity = _capacity(logs, base.capacity_ah)
     rested = rested_ocv(per_log, axes)
 
-    def make_cell(ocv_axis, ocv_temps, ocv_v, docv, meta) -> CellParameters:
+    def make_cell(rc, ocv_axis, ocv_temps, ocv_v, docv, meta) -> CellParameters:
         """The parameter set: identified tables and OCV, the base cell's datasheet scalars."""
         return CellParameters(
             name=name, capacity_ah=capacity.ah, nominal_voltage_v=base.nominal_voltage_v,
@@ -147,8 +143,14 @@ def _identify(
             docv_dt_v_per_k=docv, metadata=dict(meta),
         )  # fmt: skip
 
-    # the SOC-step fill removes the overpotential of the TECM identified so far
-    provisional = make_cell(axes.soc, axes.temp_c, rested.nodes_v, rested.docv_dt_v_per_k, {})
+    # the SOC-step fill removes the overpotential of the TECM identified so far, with R0
+    # from the pulses' end edges: a SOC step's minutes of current see the surface after
+    # current has flowed, as a pulse's end edge does, not the rested one of its start
+    # edge (coarse-steps, 15 C, SOC 0.9: the mean edge put the OCV 2.7 mV high)
+    sustained = _with_end_edge_r0(axes, rc, current_dependence)
+    provisional = make_cell(
+        sustained, axes.soc, axes.temp_c, rested.nodes_v, rested.docv_dt_v_per_k, {}
+    )
     lookup = lambda s, t, i: provisional.rc_at_many(s, t, i)[0]  # noqa: E731
     curve = ocv_curve(per_log, axes, rested, lookup, ocv_tests, ocv_method, soc_lag_25c_s)
     report = build_report(per_log, axes, rc, rested, curve, capacity, current_dependence)
@@ -163,7 +165,12 @@ def _identify(
     meta = dict(metadata or {})
     meta.setdefault("identification", report["summary"])
     cell = make_cell(
-        curve.soc, curve.temp_c, np.round(curve.ocv_v, 6), np.round(curve.docv_dt_v_per_k, 9), meta
+        rc,
+        curve.soc,
+        curve.temp_c,
+        np.round(curve.ocv_v, 6),
+        np.round(curve.docv_dt_v_per_k, 9),
+        meta,
     )
     cell = with_arrhenius_nodes(with_soc_nodes(cell))
     report["grid"]["branches_swapped"] = swapped
@@ -178,6 +185,28 @@ def _identify(
         "1/T) through each pair of neighbours, so the TECM's linear interpolation follows it"
     )
     return Identification(cell, report)
+
+
+def _rc_result(axes: GridAxes, current_dependence: str) -> tuple[RcResult, list[dict[str, float]]]:
+    """The RC tables, the fast branch first, and their Butler-Volmer fit; and the nodes
+    whose branches were swapped."""
+    tables, filled_nodes = rc_tables(axes)
+    swapped = order_branches(tables, axes)
+    bv, bv_residual = ({}, {})
+    if current_dependence == "butler_volmer":
+        bv, bv_residual = butler_volmer_tables(axes, tables)
+    return RcResult(tables, filled_nodes, bv, bv_residual), swapped
+
+
+def _with_end_edge_r0(axes: GridAxes, rc: RcResult, current_dependence: str) -> RcResult:
+    """`rc` with R0 from the pulses' end edges alone (the branches' order does not touch
+    R0, and only R0's Butler-Volmer fit is redone)."""
+    tables = {**rc.tables, "r0_ohm": rc_tables(axes, r0_edge="end")[0]["r0_ohm"]}
+    bv = dict(rc.butler_volmer)
+    if current_dependence == "butler_volmer":
+        refit = butler_volmer_tables(axes, tables, ("r0",))[0]
+        bv.update({k: v for k, v in refit.items() if k.startswith("r0_")})
+    return RcResult(tables, rc.filled_nodes, bv, rc.butler_volmer_residual)
 
 
 def _capacity(logs: Sequence[HppcLog], fallback: float) -> Capacity:

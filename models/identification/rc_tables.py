@@ -9,6 +9,7 @@ TECM's own interpolation at each pulse's real SOC and temperature (`grid.fit_gri
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any
@@ -51,26 +52,35 @@ def grid_axes(per_log: Sequence[LogFits]) -> GridAxes:
     return GridAxes(soc_axis, temps, currents, pulses)
 
 
+R0_EDGES = {"mean": "r0_ohm", "end": "r0_end_ohm"}  # which of a pulse's R0 values
+
+
 def rc_tables(
-    axes: GridAxes,
+    axes: GridAxes, r0_edge: str = "mean"
 ) -> tuple[dict[str, NDArray[np.float64]], list[dict[str, Any]]]:
-    """R0, R1, R2, C1, C2 on (SOC, T, |I|) and the nodes filled by interpolation."""
+    """R0, R1, R2, C1, C2 on (SOC, T, |I|) and the nodes filled by interpolation; R0 the
+    mean of each pulse's two edges, or its end edge alone (`R0_EDGES`)."""
+    r0_key = R0_EDGES[r0_edge]
     shape = (len(axes.soc), len(axes.temp_c), len(axes.current_a))
     tables = {k: np.empty(shape) for k in RC_NAMES}
     filled_nodes: list[dict[str, Any]] = []
     for c in range(len(axes.current_a)):
-        ok = [p for _, p in axes.pulses if p.ok and axes.current_class(p) == c]
+        in_class = [p for _, p in axes.pulses if axes.current_class(p) == c]
+        ok = [p for p in in_class if p.ok]
         if not ok:
             raise IdentificationError(f"no usable pulse at {axes.current_a[c]:.3g} A")
         for key in RC_NAMES:
-            # where a branch vanished (R ~ 0), its C (~ tau / bound) is meaningless: that
-            # node's C comes from its neighbours, or R x C interpolated between it and them
-            # would give a branch of hours; and one such C (1e8 F) in the least squares
-            # drags every node of the table (C1 of 300 F, tau1 0.1 s, at others)
-            use = [p for p in ok if not _vanished(key, p)]
+            if key == "r0_ohm":  # the voltage steps measure it, whatever the RC fit did
+                use = [p for p in in_class if r0_measured(p)]
+            else:
+                # where a branch vanished (R ~ 0), its C (~ tau / bound) is meaningless:
+                # that node's C comes from its neighbours, or R x C interpolated between it
+                # and them would give a branch of hours; and one such C (1e8 F) in the
+                # least squares drags every node of the table (C1 of 300 F, tau1 0.1 s)
+                use = [p for p in ok if not _vanished(key, p)]
             s_obs = np.array([p.soc_r0 if key == "r0_ohm" else p.soc for p in use])
             t_obs = np.array([p.temp_r0_c if key == "r0_ohm" else p.temp_c for p in use])
-            vals = np.array([getattr(p, key) for p in use])
+            vals = np.array([getattr(p, r0_key if key == "r0_ohm" else key) for p in use])
             try:
                 grid, filled = fit_grid(axes.soc, axes.temp_c, s_obs, t_obs, vals)
             except ValueError as exc:
@@ -110,21 +120,32 @@ def order_branches(
     ]  # fmt: skip
 
 
+def r0_measured(p: PulseFit) -> bool:
+    """Whether the pulse's R0 holds: its voltage steps gave a positive, finite value. A
+    pulse whose RC fit failed (a 4C pulse of 30 s that no 2-RC shape follows) still
+    measured R0 at its edges, and filling that node from the lower currents'
+    Butler-Volmer curve misses it (long-pulses, 15 C, SOC 0.88, 80 A: 2.34 mOhm filled
+    against 2.18 measured)."""
+    return all(math.isfinite(r) and r > 0 for r in (p.r0_ohm, p.r0_end_ohm))
+
+
 def _vanished(key: str, p: PulseFit) -> bool:
     """Whether the pulse's value of `key` is meaningless because its branch vanished."""
     return (key == "c1_f" and p.fast_branch_vanished) or (key == "c2_f" and p.slow_branch_vanished)
 
 
 def butler_volmer_tables(
-    axes: GridAxes, tables: dict[str, NDArray[np.float64]]
+    axes: GridAxes,
+    tables: dict[str, NDArray[np.float64]],
+    resistances: tuple[str, ...] = ("r0", "r1", "r2"),
 ) -> tuple[dict[str, NDArray[np.float64]], dict[str, float]]:
-    """Butler-Volmer (R_inf, R_ct, I_ref) per SOC x T for R0, R1, R2 fitted to the tables'
-    current dependence, C1 and C2 as the mean over current; and the worst relative
-    residual of each resistance's fit."""
+    """Butler-Volmer (R_inf, R_ct, I_ref) per SOC x T for the `resistances` fitted to the
+    tables' current dependence, C1 and C2 as the mean over current; and the worst
+    relative residual of each resistance's fit."""
     bv: dict[str, NDArray[np.float64]] = {}
     residual: dict[str, float] = {}
     n_soc, n_temp = len(axes.soc), len(axes.temp_c)
-    for r in ("r0", "r1", "r2"):
+    for r in resistances:
         inf_, ct, iref = (np.empty((n_soc, n_temp)) for _ in range(3))
         worst = 0.0
         for a in range(n_soc):

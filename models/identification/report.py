@@ -106,7 +106,9 @@ def _pulse_rows(axes: GridAxes) -> list[dict[str, Any]]:
             data_row=pl.data_row(p.index),
             current_class_a=float(axes.current_a[axes.current_class(p)]),
         )
-        row["status"] = "ok" if p.ok else "failed (filled by interpolation)"
+        row["status"] = (
+            "ok" if p.ok else "failed (RC filled by interpolation, R0 from its edges kept)"
+        )
         rows.append(row)
     return rows
 

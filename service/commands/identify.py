@@ -155,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"wrote {out}: {len(result.cell.soc_axis)} SOC x {len(result.cell.temp_axis_c)} T x "
         f"{len(result.cell.current_axis_a)} I, {s['pulses']} pulses "
-        f"({s['pulses_failed']} failed, filled), min R^2 {s['min_r_squared']:.6f}, "
+        f"({s['pulses_failed']} failed: RC filled, R0 kept), min R^2 {s['min_r_squared']:.6f}, "
         f"max RMSE {s['max_rmse_v'] * 1e3:.3f} mV, capacity {s['capacity_ah']:.3f} Ah; "
         f"{timing['total_s']:.1f} s ({timing['processes']} process"
         f"{'es' if timing['processes'] > 1 else ''})"
