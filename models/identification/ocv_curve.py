@@ -17,9 +17,9 @@
   * `linear`: the chord between rested points.
   Measured on the physics cell over seven HPPC protocols (`bench/bench_accuracy.py`,
   README), with the SOC step placed at the particles' surface SOC (`ocv.pseudo_ocv`):
-  the SOC step gives the lowest mean drive error over the six tuned protocols (0.78 mV
-  MAE against 1.09 for `hybrid`) and the lowest worst case on the held-out one (1.06
-  against 1.76 mV), so it is the default; the interpolation is nearer the physics only
+  the SOC step gives the lowest mean drive error over the six tuned protocols (0.70 mV
+  MAE against 0.95 for `hybrid`) and the lowest worst case on the held-out one (0.95
+  against 1.58 mV), so it is the default; the interpolation is nearer the physics only
   at low current just below a steep end of charge (held-out, SOC 0.84-0.92). The
   chord misses graphite's staging steps (up to 24 mV on the drives), and the
   interpolation alone the end of charge.
