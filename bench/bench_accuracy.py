@@ -210,10 +210,12 @@ def identify_variant(work: Path, name: str, args: argparse.Namespace) -> dict:
         "about": VARIANTS[name].about,
         "held_out": VARIANTS[name].held_out,
         "chamber_w_per_k": VARIANTS[name].chamber_w_per_k,
-        "cell": str(cell),
+        "cell": str(cell.relative_to(work)),  # the JSON names no machine's paths
         "identify_with_report_s": seconds,  # the command, report plots included
         "identify_timing": report.get("timing", {}),  # identify's own, without the plots
-        "protocol_detected": report.get("protocol", {}),
+        "protocol_detected": {
+            str(Path(k).relative_to(work)): v for k, v in report.get("protocol", {}).items()
+        },
         "ocv_method": report.get("ocv", {}).get("method"),
         "ocv_vs_physics": ocv_errors(load_cell_parameters(cell)),
     }
@@ -345,7 +347,7 @@ def main() -> int:
     results: dict[str, dict] = {}
     for name in args.variants:
         rec = identify_variant(work, name, args)
-        rec["drives"] = validate(Path(rec["cell"]), drives)
+        rec["drives"] = validate(work / rec["cell"], drives)
         results[name] = rec
     summ = summary(results)
     out = {
@@ -372,7 +374,7 @@ def main() -> int:
     for target in targets:
         if DEFAULT_VARIANT not in results:
             raise SystemExit(f"--candidate/--install-cell need the {DEFAULT_VARIANT} variant")
-        candidate(Path(results[DEFAULT_VARIANT]["cell"]), target, args.ocv_test, args.out)
+        candidate(work / results[DEFAULT_VARIANT]["cell"], target, args.ocv_test, args.out)
     return 0 if all(r["pass"] for v in results.values() for r in v["drives"].values()) else 1
 
 

@@ -73,6 +73,12 @@ TARGETS = {
 HIGH_LOAD_PACK = "160S5P"  # the high-load pack (cells to ~4.7C)
 
 
+def _shown(path: Path) -> str:
+    """A path as the results JSON records it: relative to the repository if inside it."""
+    full = path.absolute()  # not resolved: out/reference-drives may be a link elsewhere
+    return str(full.relative_to(ROOT)) if full.is_relative_to(ROOT) else str(path)
+
+
 def load_records(drives_dir: Path, splits: list[str]) -> list[dict[str, Any]]:
     manifest = drives_dir / "manifest.json"
     if not manifest.is_file():
@@ -402,7 +408,11 @@ def main() -> int:
         recs = [r for r in recs if r["name"] in set(args.only)]
     if args.offcentre:
         recs += build_offcentre(args.work)
-    results: dict[str, Any] = {"drives": {}, "splits": args.split, "drives_dir": str(args.drives)}
+    results: dict[str, Any] = {
+        "drives": {},
+        "splits": args.split,
+        "drives_dir": _shown(args.drives),
+    }
     for k, rec in enumerate(recs):
         t0 = time.perf_counter()
         results["drives"][rec["name"]] = run_drive(rec, args.drives, base, cell, args.seed + k)
