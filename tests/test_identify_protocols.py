@@ -17,7 +17,11 @@ from packtherm.models.identification.ocv import (
     soc_lag_s,
     surface_soc,
 )
-from packtherm.models.identification.ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS
+from packtherm.models.identification.ocv_curve import (
+    DEFAULT_OCV_METHOD,
+    OCV_METHODS,
+    SOC_STEP_METHODS,
+)
 from packtherm.models.identification.protocol import sample_period_s, thin_for_fit
 from packtherm.models.identification.segments import Run, segment_runs
 from packtherm.models.protocols.hppc import HppcProtocol
@@ -192,6 +196,8 @@ def test_each_ocv_method_sets_what_it_says_and_the_report_names_it(cell):
         rows = found.report["ocv"]["set_by"]["25.0"]
         assert [r["soc"] for r in rows] == [[0.7, 0.8], [0.8, 0.9], [0.9, 1.0]]
         said = {r["set_by"] for r in rows}
+        # the SOC step's R0 (the pulses' end edges) is named where a SOC step is used
+        assert ("soc_step_r0" in found.report["ocv"]) == (method in SOC_STEP_METHODS)
         if method == "soc-steps":
             assert said == {"SOC step"}
         elif method == "linear":

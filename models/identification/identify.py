@@ -9,9 +9,8 @@ dependence is kept as a table or fitted with the Butler-Volmer shape per SOC x T
 OCV(SOC, T) comes from the rested points, filled between them from the SOC-step
 discharges (`ocv_curve`), and dOCV/dT from OCV across the temperatures. Failed pulses
 are left out and their nodes filled by interpolation (their R0, measured at the edges,
-is kept); everything that happened goes into
-the report (`report`), with the protocol each log was found to follow (`protocol`:
-nothing about it is configured).
+is kept); everything that happened goes into the report (`report`), with the protocol
+each log was found to follow (`protocol`: nothing about it is configured).
 
 The logs are fitted independently (`fit_logs`); a caller may pass a parallel `map`
 (the command line runs one process per log on a multi-core machine), which gives the
@@ -162,6 +161,11 @@ def _identify(
         "about": "the SOC-step pseudo-OCV is placed at the particles' surface SOC, which "
         "runs ahead of the bulk by a first-order lag of tau (x q10 per 10 K colder)",
     }
+    if ocv_method in SOC_STEP_METHODS:
+        report["ocv"]["soc_step_r0"] = (
+            "the SOC-step pseudo-OCV removes R0 of the pulses' end edges (the surface after "
+            "current has flowed); the cell keeps the mean of both edges"
+        )
     meta = dict(metadata or {})
     meta.setdefault("identification", report["summary"])
     cell = make_cell(
