@@ -56,9 +56,16 @@ def check_payload(kind: str, payload: dict[str, Any]) -> None:
 
 
 SUBSCRIBER = r"""
-import json, sys, time, zenoh
+import json, sys, threading, time, zenoh
 from zenoh.ext import HistoryConfig, RecoveryConfig, declare_advanced_subscriber
 endpoint, key, seconds = sys.argv[1], sys.argv[2], float(sys.argv[3])
+lock = threading.Lock()
+def emit(record):
+    # one write per line, under a lock: print() writes the text and its newline apart, so
+    # zenoh's callback thread and the main thread could run two records onto one line
+    with lock:
+        sys.stdout.write(json.dumps(record) + "\n")
+        sys.stdout.flush()
 conf = zenoh.Config()
 conf.insert_json5("mode", '"peer"')
 conf.insert_json5("connect/endpoints", json.dumps([endpoint]))
@@ -66,13 +73,13 @@ conf.insert_json5("listen/endpoints", '["tcp/127.0.0.1:0"]')
 conf.insert_json5("scouting/multicast/enabled", "false")
 t0 = time.monotonic()
 def on_sample(s):
-    print(json.dumps({"key": str(s.key_expr), "t": round(time.monotonic() - t0, 3),
-                      "encoding": str(s.encoding), "payload": s.payload.to_string()}), flush=True)
+    emit({"key": str(s.key_expr), "t": round(time.monotonic() - t0, 3),
+          "encoding": str(s.encoding), "payload": s.payload.to_string()})
 with zenoh.open(conf) as session:
     sub = declare_advanced_subscriber(session, key, on_sample,
         history=HistoryConfig(detect_late_publishers=True, max_samples=1),
         recovery=RecoveryConfig(heartbeat=True), subscriber_detection=True)
-    print(json.dumps({"ready": round(time.monotonic() - t0, 3)}), flush=True)
+    emit({"ready": round(time.monotonic() - t0, 3)})
     time.sleep(seconds)
 """
 
