@@ -182,3 +182,37 @@ def test_the_slow_history_kept_between_evaluations_is_the_one_for_these_paramete
     got = [problem._u2_entering({"tau2r": a, "c2": b, "alpha2": c}) for a, b, c in asks]
     assert got == [fresh(*a) for a in asks]
     assert len(set(got)) == 3  # three different parameter sets, three different values
+
+
+def test_a_refit_without_the_failed_pulses_that_fails_itself_keeps_the_first_fit(monkeypatch):
+    """The refit leaves failed pulses out (their R1, tau1 held at the others' medians); if
+    that refit does not converge where the first fit did, it distorts the good pulses more
+    than the failed ones did (long-pulses' SOC 0.1 levels), so the first fit stands."""
+    import dataclasses
+
+    from packtherm.models.identification import level_fit as lf
+
+    def pulse(problems=()):
+        return lf.PulseFit(index=0, current_a=10.0, soc=0.1, soc_r0=0.1, temp_c=25.0,
+                           temp_r0_c=25.0, r0_ohm=3e-3, r0_start_ohm=3e-3, r0_end_ohm=3e-3,
+                           problems=list(problems))  # fmt: skip
+
+    first = dataclasses.replace(_fit(0.1, 2e-4, 300.0), pulses=[pulse(), pulse(["R^2 low"])])
+    stalled = dataclasses.replace(_fit(0.1, 2e-4, 300.0, ["least squares did not converge"]),
+                                  pulses=[pulse(["no"]), pulse(["no"])])  # fmt: skip
+    converged = dataclasses.replace(_fit(0.1, 2e-4, 300.0), pulses=[pulse(), pulse(["left"])])
+    calls = []
+
+    def run(first_fit, refit):
+        def fake(log, level, settings, exclude=None, **kwargs):
+            calls.append(exclude)
+            return refit if exclude else first_fit
+
+        monkeypatch.setattr(lf, "fit_level", fake)
+        return lf.fit_level_robust(None, None, lf.FitSettings())
+
+    assert run(first, stalled) is first
+    assert set(calls[-1]) == {1}  # the refit left out the failed pulse only
+    assert run(first, converged) is converged
+    failed_first = dataclasses.replace(first, problems=["tau2 at its upper bound"])
+    assert run(failed_first, stalled) is stalled  # nothing better to keep

@@ -637,7 +637,8 @@ def history_profile(
 def fit_level_robust(log: LogArrays, level: Level, settings: FitSettings, **kwargs) -> LevelFit:
     """`fit_level`, then again without the pulses that failed on their own (bad R^2 or R0;
     if every pulse looks bad, those with an RMSE over 3x the median), so one corrupt pulse
-    does not distort the parameters of the other pulses of its level."""
+    does not distort the parameters of the other pulses of its level; unless that refit
+    fails where the first fit did not."""
     fit = fit_level(log, level, settings, **kwargs)
     bad = frozenset(j for j, f in enumerate(fit.pulses) if f.problems)
     if len(bad) == len(fit.pulses):
@@ -647,7 +648,15 @@ def fit_level_robust(log: LogArrays, level: Level, settings: FitSettings, **kwar
         return fit
     good = [f for j, f in enumerate(fit.pulses) if j not in bad]
     held = (float(np.median([f.r1_ohm for f in good])), float(np.median([f.tau1_s for f in good])))
-    return fit_level(log, level, settings, **kwargs, exclude=dict.fromkeys(bad, held))
+    refit = fit_level(log, level, settings, **kwargs, exclude=dict.fromkeys(bad, held))
+    if refit.problems and not fit.problems:
+        # the left-out pulses' current still flows, their (R1, tau1) held at the others'
+        # medians; where that cannot carry their polarisation the refit does not converge
+        # and distorts the others more than the failed pulses did (long-pulses, SOC 0.1:
+        # 0.5C pulses at R^2 0.9992 in the first fit, 0.9988 in a refit that ran out of
+        # evaluations): the first fit stands, its failed pulses failed
+        return fit
+    return refit
 
 
 def _at_bound(x: float, lo: float, hi: float) -> bool:
