@@ -205,7 +205,8 @@ def _rc_result(axes: GridAxes, current_dependence: str) -> tuple[RcResult, list[
 def _with_end_edge_r0(axes: GridAxes, rc: RcResult, current_dependence: str) -> RcResult:
     """`rc` with R0 from the pulses' end edges alone (the branches' order does not touch
     R0, and only R0's Butler-Volmer fit is redone)."""
-    tables = {**rc.tables, "r0_ohm": rc_tables(axes, r0_edge="end")[0]["r0_ohm"]}
+    r0_end = rc_tables(axes, r0_edge="end", keys=("r0_ohm",))[0]
+    tables = {**rc.tables, **r0_end}
     bv = dict(rc.butler_volmer)
     if current_dependence == "butler_volmer":
         refit = butler_volmer_tables(axes, tables, ("r0",))[0]

@@ -56,20 +56,21 @@ R0_EDGES = {"mean": "r0_ohm", "end": "r0_end_ohm"}  # which of a pulse's R0 valu
 
 
 def rc_tables(
-    axes: GridAxes, r0_edge: str = "mean"
+    axes: GridAxes, r0_edge: str = "mean", keys: Sequence[str] = RC_NAMES
 ) -> tuple[dict[str, NDArray[np.float64]], list[dict[str, Any]]]:
-    """R0, R1, R2, C1, C2 on (SOC, T, |I|) and the nodes filled by interpolation; R0 the
-    mean of each pulse's two edges, or its end edge alone (`R0_EDGES`)."""
+    """The `keys` of R0, R1, R2, C1, C2 on (SOC, T, |I|) and the nodes filled by
+    interpolation; R0 the mean of each pulse's two edges, or its end edge alone
+    (`R0_EDGES`)."""
     r0_key = R0_EDGES[r0_edge]
     shape = (len(axes.soc), len(axes.temp_c), len(axes.current_a))
-    tables = {k: np.empty(shape) for k in RC_NAMES}
+    tables = {k: np.empty(shape) for k in keys}
     filled_nodes: list[dict[str, Any]] = []
     for c in range(len(axes.current_a)):
         in_class = [p for _, p in axes.pulses if axes.current_class(p) == c]
         ok = [p for p in in_class if p.ok]
         if not ok:
             raise IdentificationError(f"no usable pulse at {axes.current_a[c]:.3g} A")
-        for key in RC_NAMES:
+        for key in keys:
             if key == "r0_ohm":  # the voltage steps measure it, whatever the RC fit did
                 use = [p for p in in_class if r0_measured(p)]
             else:
