@@ -12,6 +12,10 @@ runs, on every drive of the chosen split(s), the estimator and the open-loop TEC
 - realistic sensor: 0.1 K noise before the 1 degC quantisation, +0.3 K offset (learned,
   prior 0.5 K), 20 s lag, a 60 s dropout at 40 % of the drive; nominal and mis-set cell;
 - SOC from a start 10 % too high, with the BMS SOC as a measurement and from voltage alone;
+- a noisy 1 degC sensor (0.02 K white noise before the quantisation, what the default
+  config's `sensor_noise_k` says), whose readings flicker at an edge: nominal and mis-set
+  cell, and nominal with the edge update kept throughout (what auto did before it watched
+  for flicker);
 - on cooled drives, what the mis-set run's 1 degC readings can say about hA at all: the hA
   factors whose TECM explains every reading, and the RMSE no estimator can beat for all of
   them (`packtherm.models.estimation.consistency`).
@@ -52,6 +56,7 @@ CELL = bundled("cells/lfp-20ah.yaml")
 BMS = BmsSpec(error_sigma_pct=0.5, error_tau_s=600.0, resolution_pct=0.5)
 REAL_NOISE_K, REAL_OFFSET_K, REAL_LAG_S, REAL_DROPOUT_S, LEARN_OFFSET_K = 0.1, 0.3, 20.0, 60.0, 0.5
 SOC_START_ERROR_PCT = 10.0
+NOISY_NOISE_K = 0.02
 MISSET_R, MISSET_CAPACITY, MISSET_COOLING = 1.3, 0.9, 0.5
 SENSOR_LIMIT_MARGIN_K = 0.05  # the TECM's own error allowed outside a band (<= 0.04 K seen)
 OFFCENTRE = (
@@ -124,6 +129,7 @@ def cases(rec: dict[str, Any], duration_s: float) -> dict[str, dict[str, Any]]:
     misset = Perturbation(MISSET_R, MISSET_CAPACITY, MISSET_COOLING if cooled else 1.0)
     a = 0.4 * duration_s
     real = SensorSpec(1.0, REAL_NOISE_K, REAL_LAG_S, REAL_OFFSET_K, ((a, a + REAL_DROPOUT_S - 1),))
+    noisy = SensorSpec(1.0, NOISY_NOISE_K)
     real_cfg = {"sensor_noise_k": REAL_NOISE_K, "sensor_lag_s": REAL_LAG_S,
                 "sensor_offset_sigma_k": LEARN_OFFSET_K}  # fmt: skip
     return {
@@ -131,6 +137,9 @@ def cases(rec: dict[str, Any], duration_s: float) -> dict[str, dict[str, Any]]:
         "misset": {"perturb": misset},
         "real_nominal": {"sensor": real, "cfg": real_cfg},
         "real_misset": {"sensor": real, "perturb": misset, "cfg": real_cfg},
+        "noisy_nominal": {"sensor": noisy},
+        "noisy_misset": {"sensor": noisy, "perturb": misset},
+        "noisy_nominal_edge": {"sensor": noisy, "cfg": {"band_update": "edge"}},
         "soc_bms": {"soc_start_error_pct": SOC_START_ERROR_PCT},
         "soc_voltage": {"soc_start_error_pct": SOC_START_ERROR_PCT, "cfg": {"use_soc_bms": False}},
     }
@@ -286,7 +295,15 @@ def print_tables(results: dict[str, Any], checks: dict[str, Any]) -> None:
             f"{'r end':>6s} {'c end':>6s} {'resets':>6s}")  # fmt: skip
     print(head)
     for name, r in results["drives"].items():
-        for case in ("nominal", "misset", "real_nominal", "real_misset"):
+        for case in (
+            "nominal",
+            "misset",
+            "real_nominal",
+            "real_misset",
+            "noisy_nominal",
+            "noisy_misset",
+            "noisy_nominal_edge",
+        ):
             t = r[case]["temperature_k"]
             sens, ol, est = (f"{f(t[k]['rmse'])}/{f(t[k]['max'])}" for k in
                              ("sensor", "open_loop", "estimate"))  # fmt: skip
@@ -372,6 +389,26 @@ def markdown(results: dict[str, Any]) -> str:
                 f"| {name} | {f(lo, 2)}-{f(hi, 2)}{end} ({lim['true_factor']:g}) | "
                 f"{f(lim['minimax_rmse_k'])} | {f(est)} |"
             )
+    lines += [
+        "",
+        f"1 degC sensor with {NOISY_NOISE_K:g} K white noise: RMSE (max) [K], and the readings "
+        "that flickered (a one-step change undone within `flicker_window_s`), the first of "
+        "which turns auto's edge update soft.",
+        "",
+        "| drive | flickers | nominal: sensor / open loop / estimate | nominal, edge update "
+        "throughout | mis-set: open loop / estimate |",
+        "|---|---|---|---|---|",
+    ]
+    for name, r in results["drives"].items():
+        n, m = r["noisy_nominal"]["temperature_k"], r["noisy_misset"]["temperature_k"]
+        e = r["noisy_nominal_edge"]["temperature_k"]["estimate"]
+        lines.append(
+            f"| {name} | {r['noisy_nominal']['counters']['flickers']} | "
+            f"{f(n['sensor']['rmse'])} / {f(n['open_loop']['rmse'])} / "
+            f"**{f(n['estimate']['rmse'])}** ({f(n['estimate']['max'])}) | "
+            f"{f(e['rmse'])} ({f(e['max'])}) | {f(m['open_loop']['rmse'])} / "
+            f"**{f(m['estimate']['rmse'])}** |"
+        )
     c = results["cost"]
     lines += [
         "",

@@ -33,7 +33,10 @@ class EstimatorConfig:
     band_update: str = "auto"  # "edge": a changed reading is a crossing of the band edge, an
     # estimate that left the band is pulled to the edge it crossed, nothing inside; "soft":
     # each reading's noise-softened band as a likelihood (a flickering, noisy sensor);
-    # "auto": edge while sensor_noise_k <= 0.05 sensor_step_k, else soft
+    # "auto": soft if sensor_noise_k > 0.05 sensor_step_k, else edge until the readings
+    # have flickered flicker_count times, then soft
+    flicker_window_s: float = 2.0  # a one-step change undone within this is a flicker
+    flicker_count: int = 1  # ... and this many of them make "auto" soft
     # --- other measurements
     voltage_noise_v: float = 0.004  # cell voltage: sensor and TECM model error together
     soc_bms_noise: float = 0.003  # BMS SOC's white part, as a fraction (resolution, jitter)
@@ -95,7 +98,8 @@ class EstimatorConfig:
 
     @property
     def band_mode(self) -> str:
-        """The band update in force ('edge' or 'soft'), `band_update` resolved."""
+        """The band update to start with ('edge' or 'soft'), `band_update` resolved (auto's
+        edge turns soft once the readings flicker, `Estimator`)."""
         if self.band_update != "auto":
             return self.band_update
         return "edge" if self.sensor_noise_k <= 0.05 * self.sensor_step_k else "soft"
@@ -125,13 +129,13 @@ _POSITIVE = (
     "voltage_noise_v", "soc_bms_noise", "soak_sigma_k", "u_rc_init_sigma_v",
     "r_scale_init_sigma", "cooling_scale_init_sigma", "soc_init_sigma", "r_scale_min",
     "cooling_scale_min", "ukf_alpha", "max_current_c", "capacity_scale_init_sigma",
-    "capacity_scale_min", "soc_bms_bias_tau_s",
+    "capacity_scale_min", "soc_bms_bias_tau_s", "flicker_window_s",
 )  # fmt: skip
 _BOOLS = (
     "use_voltage", "use_temp_sensor", "use_soc_bms", "init_soc_from_bms", "learn_r_scale",
     "learn_cooling", "voltage_corrects_rc", "learn_capacity",
 )  # fmt: skip
-_INTS = ("nis_window_ticks", "divergence_ticks")
+_INTS = ("nis_window_ticks", "divergence_ticks", "flicker_count")
 
 
 def validate(c: EstimatorConfig) -> None:

@@ -40,14 +40,15 @@ from .config import EstimatorConfig
 from .guard import DivergenceGuard
 from .initial import is_at_rest, soc_from_ocv
 from .layout import StateLayout
-from .sensor import band_distance, band_of, band_site, lag_step
+from .sensor import FlickerWatch, band_distance, band_of, band_site, lag_step
 from .unscented import SigmaPoints, cross_covariance, ensure_spd, scalar_update, unscented_transform
 
 SCHEMA = "packtherm.estimator-state/1"
 INPUTS = ("current_a", "voltage_v", "temp_sensor_c", "soc_bms_pct", "ambient_c")
 COUNTERS = (
     "ticks", "predicted", "skipped_ticks", "resets", "spd_repairs", "edge_updates",
-    "band_updates", "implausible", "numeric_restarts", *(f"{k}_missing" for k in INPUTS),
+    "band_updates", "implausible", "numeric_restarts", "flickers", "band_turned_soft",
+    *(f"{k}_missing" for k in INPUTS),
 )  # fmt: skip
 _NAN = math.nan
 # a soaked pack's sensor sits within ~1 mK of its cells, not exactly on them: a correlation
@@ -95,6 +96,10 @@ class Estimator:
         self._i_off = lay.index("sensor_offset_k")
         self._i_meas = self._i_ts if self._i_ts is not None else 3  # what the sensor reads
         self._band_mode = cfg.band_mode
+        # auto's edge update assumes a reading changes only when the value crosses an edge;
+        # a sensor whose readings flicker has noise it was not told of: weigh its bands
+        self._soft_on_flicker = cfg.band_update == "auto" and self._band_mode == "edge"
+        self._flicker = FlickerWatch(cfg.sensor_step_k, cfg.flicker_window_s)
         self._sp = SigmaPoints(n, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
         self._guard = DivergenceGuard(cfg.nis_window_ticks, cfg.nis_p, cfg.divergence_ticks)
         self._q_as = tecm.cell.capacity_ah * 3600.0
@@ -194,6 +199,7 @@ class Estimator:
         cell_v = volt / self.tecm.pack.series if volt == volt else _NAN
         if reading == reading:  # kelvin from here on, the known offset taken off
             reading += KELVIN - cfg.sensor_offset_k
+        self._watch_flicker(reading if cfg.use_temp_sensor else _NAN, dt)
         bms = soc_bms / 100.0 if soc_bms == soc_bms else _NAN
 
         if not self.initialised:
@@ -251,6 +257,16 @@ class Estimator:
             raise FloatingPointError("non-finite state")
         self._last = self._estimate(innov, nis)
         return self._last
+
+    def _watch_flicker(self, reading_k: float, dt: float) -> None:
+        """Count the sensor's flickers; `flicker_count` of them turn auto's edge update soft."""
+        if not self._flicker.observe(reading_k, dt):
+            return
+        self.counters["flickers"] += 1
+        if self._soft_on_flicker and self._flicker.flickers >= self.config.flicker_count:
+            self._band_mode = "soft"
+            self._soft_on_flicker = False
+            self.counters["band_turned_soft"] += 1
 
     # ------------------------------------------------------------------ filter pieces
 
@@ -555,6 +571,8 @@ class Estimator:
                 None if self._prev_reading != self._prev_reading else self._prev_reading
             ),
             "guard": self._guard.to_dict(),
+            "band_update": self._band_mode,
+            "flicker": self._flicker.to_dict(),
             "config": self.config.to_dict(),
         }
 
@@ -581,6 +599,12 @@ class Estimator:
         prev = d["previous_reading_k"]
         est._prev_reading = _NAN if prev is None else float(prev)
         est._guard.load(d["guard"])
+        if "flicker" in d:  # a state saved before the flicker watch starts it afresh
+            if d["band_update"] not in ("edge", "soft"):
+                raise ValueError(f"estimator state: band_update {d['band_update']!r}")
+            est._band_mode = d["band_update"]
+            est._soft_on_flicker &= est._band_mode == "edge"
+            est._flicker.load(d["flicker"])
         est._last = est._estimate({}, 0.0)
         return est
 

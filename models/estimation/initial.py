@@ -7,7 +7,7 @@ soaked pack at rest and the first reading say.
   plateau a millivolt is several percent of SOC, so the start says how little it knows.
 - Temperature: a pack at rest next to a known ambient is taken as soaked, N(ambient,
   soak_sigma^2), and the first reading's band is then applied to that prior like any
-  reading (`sensor.band_moments`); a reading whose band that prior cannot explain (more
+  reading (the estimator's band update); a reading whose band that prior cannot explain (more
   than four sigma away) means the pack is not soaked, and the band alone is the start:
   its centre with variance q^2/12 plus the noise.
 """

@@ -14,6 +14,9 @@ neighbouring step it says the value has just crossed the edge between them. So:
   measurement at the edge (the estimator does that update with `edge_sigma_k`); then an
   estimate outside the band is pulled to the edge it crossed and nothing happens inside.
 - `lag_step`: the exact first-order lag over a tick for a cell temperature linear in time.
+- `FlickerWatch`: tells the two kinds of sensor apart from their readings. A slowly
+  varying temperature read without noise crosses an edge once; a noisy reading near an
+  edge toggles between the two steps, which the edge update would take for crossings.
 
 The same `lag_step`, `quantise` are what `signals.simulate_temp_sensor` uses to make a
 sensor from truth, so the filter and the bench describe one sensor.
@@ -22,6 +25,8 @@ sensor from truth, so the filter and the bench describe one sensor.
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -127,3 +132,54 @@ def first_order_lag(time_s: NDArray[np.float64], temp: NDArray[np.float64], tau:
     for k in range(1, len(temp)):
         out[k] = lag_step(out[k - 1], temp[k - 1], temp[k], t[k] - t[k - 1], tau)
     return out
+
+
+@dataclass
+class FlickerWatch:
+    """Counts a quantised sensor's flickers: a one-step change undone within `window_s`.
+
+    `observe` is called every tick with that tick's reading (NaN when there is none) and
+    returns True when the reading undid the last change, back to the step before it, within
+    the window. A change by more than one step (a jump, or a dropout's end) starts afresh.
+    """
+
+    step_k: float
+    window_s: float
+    last_k: float = math.nan  # the last valid reading
+    direction: int = 0  # of the last one-step change: +1 up, -1 down, 0 none yet
+    since_change_s: float = math.inf
+    flickers: int = 0
+
+    def observe(self, reading_k: float, dt_s: float) -> bool:
+        self.since_change_s += dt_s
+        if reading_k != reading_k or self.step_k <= 0.0:
+            return False
+        last, self.last_k = self.last_k, reading_k
+        if last != last or reading_k == last:
+            return False
+        change = reading_k - last
+        if abs(abs(change) - self.step_k) > 1e-6 * self.step_k:
+            self.direction, self.since_change_s = 0, math.inf
+            return False
+        direction = 1 if change > 0 else -1
+        flicker = direction == -self.direction and self.since_change_s <= self.window_s
+        self.direction, self.since_change_s = direction, 0.0
+        self.flickers += flicker
+        return flicker
+
+    def to_dict(self) -> dict[str, Any]:
+        """Plain JSON types (NaN and infinity as None)."""
+        return {
+            "last_k": None if self.last_k != self.last_k else self.last_k,
+            "direction": self.direction,
+            "since_change_s": None if math.isinf(self.since_change_s) else self.since_change_s,
+            "flickers": self.flickers,
+        }
+
+    def load(self, d: dict[str, Any]) -> None:
+        self.last_k = math.nan if d["last_k"] is None else float(d["last_k"])
+        self.direction = int(d["direction"])
+        self.since_change_s = (
+            math.inf if d["since_change_s"] is None else float(d["since_change_s"])
+        )
+        self.flickers = int(d["flickers"])
