@@ -1,6 +1,7 @@
 """Kalman-corrected TECM against physics truth on the reference drives.
 
     python bench/bench_estimator.py [--drives DIR] [--split test] [--out FILE] [--offcentre]
+                                    [--sensor-step K]
 
 Reads the drive list from DIR/manifest.json (`tools/reference_drives.py`: per drive its
 split, pack, cooling_w_per_k, driver, ambient_c and csv; default out/reference-drives) and
@@ -25,6 +26,7 @@ Cost: the median per-tick cost of predict + update over every nominal tick, besi
 `Tecm.step` of the same cell timed in the same run. `--offcentre` adds drives that start
 soaked at 25.3 and 24.6 degC (built with `packtherm simulate` and `packtherm reference
 drive` into --work, cached), whose start is not a band centre of the 1 degC sensor.
+`--sensor-step 0.25` runs every case but the realistic sensor with a 0.25 degC sensor.
 Writes bench/results/estimator.json and prints the tables with the targets.
 """
 
@@ -123,25 +125,30 @@ def build_offcentre(work: Path) -> list[dict[str, Any]]:
     return recs
 
 
-def cases(rec: dict[str, Any], duration_s: float) -> dict[str, dict[str, Any]]:
-    """The runs of one drive: name -> replay_drive arguments and estimator settings."""
+def cases(rec: dict[str, Any], duration_s: float, step_k: float) -> dict[str, dict[str, Any]]:
+    """The runs of one drive: name -> replay_drive arguments and estimator settings; the
+    sensor's step is `step_k` (the estimator is told it), the realistic sensor's 1 degC."""
     cooled = rec["cooling_w_per_k"] > 0
     misset = Perturbation(MISSET_R, MISSET_CAPACITY, MISSET_COOLING if cooled else 1.0)
     a = 0.4 * duration_s
     real = SensorSpec(1.0, REAL_NOISE_K, REAL_LAG_S, REAL_OFFSET_K, ((a, a + REAL_DROPOUT_S - 1),))
-    noisy = SensorSpec(1.0, NOISY_NOISE_K)
-    real_cfg = {"sensor_noise_k": REAL_NOISE_K, "sensor_lag_s": REAL_LAG_S,
+    plain, noisy = SensorSpec(step_k), SensorSpec(step_k, NOISY_NOISE_K)
+    real_cfg = {"sensor_step_k": 1.0, "sensor_noise_k": REAL_NOISE_K, "sensor_lag_s": REAL_LAG_S,
                 "sensor_offset_sigma_k": LEARN_OFFSET_K}  # fmt: skip
     return {
-        "nominal": {},
-        "misset": {"perturb": misset},
+        "nominal": {"sensor": plain},
+        "misset": {"sensor": plain, "perturb": misset},
         "real_nominal": {"sensor": real, "cfg": real_cfg},
         "real_misset": {"sensor": real, "perturb": misset, "cfg": real_cfg},
         "noisy_nominal": {"sensor": noisy},
         "noisy_misset": {"sensor": noisy, "perturb": misset},
         "noisy_nominal_edge": {"sensor": noisy, "cfg": {"band_update": "edge"}},
-        "soc_bms": {"soc_start_error_pct": SOC_START_ERROR_PCT},
-        "soc_voltage": {"soc_start_error_pct": SOC_START_ERROR_PCT, "cfg": {"use_soc_bms": False}},
+        "soc_bms": {"sensor": plain, "soc_start_error_pct": SOC_START_ERROR_PCT},
+        "soc_voltage": {
+            "sensor": plain,
+            "soc_start_error_pct": SOC_START_ERROR_PCT,
+            "cfg": {"use_soc_bms": False},
+        },
     }
 
 
@@ -155,7 +162,7 @@ def run_drive(rec, drives_dir: Path, base: EstimatorConfig, cell, seed: int) -> 
                            "duration_s": float(t[-1] - t[0]), "peak_c_rate": peak_c,
                            "high_load": rec["pack"] == HIGH_LOAD_PACK}  # fmt: skip
     tables = {}
-    for name, c in cases(rec, float(t[-1] - t[0])).items():
+    for name, c in cases(rec, float(t[-1] - t[0]), base.sensor_step_k).items():
         cfg = base.replace(**c.get("cfg", {}))
         res = replay_drive(
             log, cell, pack, rec["cooling_w_per_k"], cfg, c.get("sensor", SensorSpec()), BMS,
@@ -171,18 +178,20 @@ def run_drive(rec, drives_dir: Path, base: EstimatorConfig, cell, seed: int) -> 
     out["r_ratio_end"] = float(ratio[-1])
     out["soc_voltage_path"] = _soc_path(tables["soc_voltage"])
     if rec["cooling_w_per_k"] > 0:
-        out["misset_sensor_limit"] = _sensor_limit(log, cell, pack, rec, tables["misset"])
+        out["misset_sensor_limit"] = _sensor_limit(
+            log, cell, pack, rec, tables["misset"], base.sensor_step_k
+        )
     return out
 
 
-def _sensor_limit(log, cell, pack, rec, tab) -> dict[str, Any]:
+def _sensor_limit(log, cell, pack, rec, tab, step_k: float) -> dict[str, Any]:
     """What the mis-set run's readings can say about hA: the consistent factors and the
     error no estimator can avoid for all of them (`cooling_consistency`), each hypothesis
     given the true resistance and the mis-set capacity and hA."""
     lim = cooling_consistency(
         perturb_cell(cell, 1.0, MISSET_CAPACITY), pack, rec["cooling_w_per_k"] * MISSET_COOLING,
         log["time_s"], log["current_a"], log["ambient_c"], tab["temp_sensor_c"],
-        float(log["soc_pct"][0]) / 100.0, float(log["temp_c"][0]), 1.0, SENSOR_LIMIT_MARGIN_K,
+        float(log["soc_pct"][0]) / 100.0, float(log["temp_c"][0]), step_k, SENSOR_LIMIT_MARGIN_K,
     )  # fmt: skip
     lo, hi = lim.consistent_range
     return {"consistent_factor_range": [lo, hi], "true_factor": 1.0 / MISSET_COOLING,
@@ -335,6 +344,8 @@ def markdown(results: dict[str, Any]) -> str:
     def f(x, d=3):
         return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
 
+    step = results["sensor_step_k"]
+
     lines = [
         "RMSE (max) in K; r ratio dev = max over t >= 10 min of |(r mis-set / r nominal) x 1.3"
         " - 1|; start error = estimator's (and open loop's) start temperature - truth.",
@@ -377,7 +388,8 @@ def markdown(results: dict[str, Any]) -> str:
     if limits:
         lines += [
             "",
-            "| cooled drive, mis-set hA | hA factors that explain every 1 degC reading (true) | "
+            f"| cooled drive, mis-set hA | hA factors that explain every {step:g} degC reading "
+            "(true) | "
             "RMSE no estimator can beat for all of them [K] | the estimate [K] |",
             "|---|---|---|---|",
         ]
@@ -391,7 +403,7 @@ def markdown(results: dict[str, Any]) -> str:
             )
     lines += [
         "",
-        f"1 degC sensor with {NOISY_NOISE_K:g} K white noise: RMSE (max) [K], and the readings "
+        f"{step:g} degC sensor with {NOISY_NOISE_K:g} K white noise: RMSE (max) [K], and the readings "
         "that flickered (a one-step change undone within `flicker_window_s`), the first of "
         "which turns auto's edge update soft.",
         "",
@@ -432,6 +444,8 @@ def main() -> int:
     ap.add_argument("--work", type=Path, default=ROOT / "out" / "estimator-bench")
     ap.add_argument("--config", type=Path, help="estimator settings YAML over the defaults")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--sensor-step", type=float, default=1.0, metavar="K",
+                    help="the sensor's step but for the realistic one's 1 degC (default 1)")  # fmt: skip
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "estimator.json")
     args = ap.parse_args()
     base = EstimatorConfig()
@@ -439,6 +453,9 @@ def main() -> int:
         from packtherm.models.param_file import read_yaml_mapping
 
         base = base.replace(**read_yaml_mapping(args.config, SystemExit))
+    if not args.sensor_step > 0:
+        raise SystemExit(f"--sensor-step must be > 0, got {args.sensor_step}")
+    base = base.replace(sensor_step_k=args.sensor_step)
     cell = load_cell_parameters(CELL)
     recs = load_records(args.drives, args.split)
     if args.only:
@@ -448,6 +465,7 @@ def main() -> int:
     results: dict[str, Any] = {
         "drives": {},
         "splits": args.split,
+        "sensor_step_k": args.sensor_step,
         "drives_dir": _shown(args.drives),
     }
     for k, rec in enumerate(recs):

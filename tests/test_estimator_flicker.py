@@ -108,3 +108,15 @@ def test_the_band_update_in_force_survives_a_restart():
     old = est.to_dict()  # a state saved before the watch existed starts it afresh
     del old["flicker"], old["band_update"]
     assert Estimator.from_dict(old, Tecm(CELL, PACK)).to_dict()["band_update"] == "edge"
+
+
+@pytest.mark.parametrize(
+    ("step", "noise", "mode"),
+    [(1.0, 0.02, "edge"), (1.0, 0.05, "edge"), (1.0, 0.06, "soft"), (1.0, 0.1, "soft"),
+     (0.25, 0.02, "edge"), (0.25, 0.03, "soft"), (0.0, 0.0, "edge")],
+)  # fmt: skip
+def test_auto_starts_soft_only_for_a_noise_above_both_five_percent_and_the_default(
+    step, noise, mode
+):
+    assert EstimatorConfig(sensor_step_k=step, sensor_noise_k=noise).band_mode == mode
+    assert EstimatorConfig(sensor_noise_k=noise, band_update="soft").band_mode == "soft"

@@ -15,6 +15,13 @@ from dataclasses import asdict, dataclass, fields
 from typing import Any
 
 
+# A noise up to this starts auto on the edge update, whatever the step: the default noise,
+# which the edge update was tuned with (as a crossing's spread, on a sensor without noise).
+# A finer sensor (0.25 degC) told it would otherwise start soft, which costs a noiseless one
+# 2.4x (train and val drives, 0.0072 -> 0.0171 K mean RMSE); a noisy one flickers at once.
+_EDGE_NOISE_K = 0.02
+
+
 class EstimatorConfigError(ValueError):
     """An estimator setting is invalid; the message names the field."""
 
@@ -33,8 +40,8 @@ class EstimatorConfig:
     band_update: str = "auto"  # "edge": a changed reading is a crossing of the band edge, an
     # estimate that left the band is pulled to the edge it crossed, nothing inside; "soft":
     # each reading's noise-softened band as a likelihood (a flickering, noisy sensor);
-    # "auto": soft if sensor_noise_k > 0.05 sensor_step_k, else edge until the readings
-    # have flickered flicker_count times, then soft
+    # "auto": soft if sensor_noise_k > 0.05 sensor_step_k and > 0.02 K, else edge until the
+    # readings have flickered flicker_count times, then soft
     flicker_window_s: float = 2.0  # a one-step change undone within this is a flicker
     flicker_count: int = 1  # ... and this many of them make "auto" soft
     # --- other measurements
@@ -102,7 +109,8 @@ class EstimatorConfig:
         edge turns soft once the readings flicker, `Estimator`)."""
         if self.band_update != "auto":
             return self.band_update
-        return "edge" if self.sensor_noise_k <= 0.05 * self.sensor_step_k else "soft"
+        noisy = self.sensor_noise_k > max(0.05 * self.sensor_step_k, _EDGE_NOISE_K)
+        return "soft" if noisy else "edge"
 
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> EstimatorConfig:
