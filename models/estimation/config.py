@@ -14,7 +14,6 @@ import math
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-
 # A noise up to this starts auto on the edge update, whatever the step: the default noise,
 # which the edge update was tuned with (as a crossing's spread, on a sensor without noise).
 # A finer sensor (0.25 degC) told it would otherwise start soft, which costs a noiseless one
