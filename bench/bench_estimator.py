@@ -215,6 +215,29 @@ def _soc_path(tab) -> dict[str, float]:
     return out
 
 
+SIGMA_CASES = ("nominal", "misset", "real_nominal", "real_misset", "noisy_nominal", "noisy_misset")
+
+
+def sigma_calibration(drives: dict[str, Any]) -> dict[str, dict[str, float]]:
+    """Per case, all drives pooled: the share of ticks whose temperature error is beyond 2
+    and 3 of the estimate's own sigma (a Gaussian's: 0.046, 0.0027), and the range of the
+    drives' median |error| / sigma (0.67)."""
+    out = {}
+    for case in SIGMA_CASES:
+        rows = [(r[case]["temperature_k"]["estimate_sigma_check"],
+                 r[case]["temperature_k"]["estimate"]["samples"]) for r in drives.values()]  # fmt: skip
+        n = sum(k for _, k in rows)
+        out[case] = {
+            "beyond_2_sigma": sum(c["beyond_2_sigma"] * k for c, k in rows) / n,
+            "beyond_3_sigma": sum(c["beyond_3_sigma"] * k for c, k in rows) / n,
+            "median_abs_z_range": [
+                min(c["median_abs_z"] for c, _ in rows),
+                max(c["median_abs_z"] for c, _ in rows),
+            ],
+        }
+    return out
+
+
 def tecm_step_cost_us(cell, repeats: int = 5) -> float:
     """Median cost of one `Tecm.step` (the scalar 1 Hz path), same cell, same run."""
     model = Tecm(cell, PackLayout(160, 5), 1.0)
@@ -421,6 +444,18 @@ def markdown(results: dict[str, Any]) -> str:
             f"{f(e['rmse'])} ({f(e['max'])}) | {f(m['open_loop']['rmse'])} / "
             f"**{f(m['estimate']['rmse'])}** |"
         )
+    lines += [
+        "",
+        "Temperature 1-sigma against the truth, all drives pooled (a Gaussian's: 0.046, 0.0027,"
+        " 0.67):",
+        "",
+        "| case | ticks beyond 2 sigma | beyond 3 sigma | median abs(error)/sigma, per drive |",
+        "|---|---|---|---|",
+    ]
+    for case, c in results["sigma_calibration"].items():
+        lo, hi = c["median_abs_z_range"]
+        lines.append(f"| {case} | {f(c['beyond_2_sigma'])} | {f(c['beyond_3_sigma'])} | "
+                     f"{f(lo, 2)}-{f(hi, 2)} |")  # fmt: skip
     c = results["cost"]
     lines += [
         "",
@@ -487,6 +522,7 @@ def main() -> int:
         "load_average": [round(x, 2) for x in os.getloadavg()],
         "note": "median over drives of each drive's median per-tick wall time, same run",
     }
+    results["sigma_calibration"] = sigma_calibration(results["drives"])
     checks = check(results)
     results["checks"] = checks
     results["targets"] = TARGETS

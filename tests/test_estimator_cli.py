@@ -52,6 +52,15 @@ def test_nominal_cell_beats_sensor_and_open_loop_on_physics_truth(tmp_path, caps
     assert rep["start_temp_error_k"] == pytest.approx(0.0, abs=1e-9)  # soaked at ambient
     assert rep["resets"] == 0 and rep["cost_per_tick_us"]["ticks"] == len(rows) - 1
     assert "temperature RMSE" in capsys.readouterr().out
+    # the report checks the estimate's sigma against the truth, as the CSV's columns say
+    err = _col(rows, "temp_est_c") - _col(rows, "temp_true_c")
+    z = np.abs(err) / _col(rows, "temp_est_sigma_k")
+    z = z[np.isfinite(z)]
+    c = t["estimate_sigma_check"]
+    assert c["beyond_2_sigma"] == pytest.approx(np.mean(z > 2.0), abs=2 / len(z))
+    assert c["beyond_3_sigma"] == pytest.approx(np.mean(z > 3.0), abs=2 / len(z))
+    assert c["median_abs_z"] == pytest.approx(np.median(z), rel=0.01)
+    assert c["beyond_3_sigma"] < 0.01  # not overconfident on this drive
 
 
 def test_mis_set_cell_learns_resistance_and_keeps_the_temperature(tmp_path):

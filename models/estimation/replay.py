@@ -170,6 +170,20 @@ def _errors(err: NDArray[np.float64]) -> dict[str, float]:
     }
 
 
+def _sigma_check(err: NDArray[np.float64], sigma: NDArray[np.float64]) -> dict[str, float]:
+    """Is the reported 1-sigma honest? The share of samples whose error is beyond 2 and 3
+    sigma (a Gaussian's: 0.046 and 0.0027) and the median |error| / sigma (0.67)."""
+    ok = np.isfinite(err) & np.isfinite(sigma) & (sigma > 0)
+    if not ok.any():
+        return {"beyond_2_sigma": math.nan, "beyond_3_sigma": math.nan, "median_abs_z": math.nan}
+    z = np.abs(err[ok]) / sigma[ok]
+    return {
+        "beyond_2_sigma": float(np.mean(z > 2.0)),
+        "beyond_3_sigma": float(np.mean(z > 3.0)),
+        "median_abs_z": float(np.median(z)),
+    }
+
+
 def time_to_within(time_s, err, limit) -> float:
     """Seconds from the first sample until |err| first comes within `limit` (NaN: never)."""
     good = np.nonzero(np.abs(err) <= limit)[0]
@@ -201,12 +215,16 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "sensor": _errors(out["temp_sensor_c"][sl] - truth),
             "open_loop": _errors(out["temp_open_loop_c"][sl] - truth),
             "estimate": _errors(out["temp_est_c"][sl] - truth),
+            "estimate_sigma_check": _sigma_check(
+                out["temp_est_c"][sl] - truth, out["temp_est_sigma_k"][sl]
+            ),
             "temp_rise_k": float(np.max(truth) - truth[0]),
         },
         "soc_pct": {
             "bms": _errors(bms_err),
             "open_loop": _errors(out["soc_open_loop_pct"][sl] - out["soc_true_pct"][sl]),
             "estimate": _errors(soc_err),
+            "estimate_sigma_check": _sigma_check(soc_err, out["soc_est_sigma_pct"][sl]),
             "final_error": float(soc_err[-1]),
             "time_to_1pct_s": time_to_within(t, soc_err, 1.0),
             "time_to_stay_1pct_s": time_to_stay_within(t, soc_err, 1.0),
