@@ -24,8 +24,8 @@ def watched(readings, dt=1.0, window_s=2.0):
 
 
 def test_a_change_undone_within_the_window_is_a_flicker():
-    seen, w = watched([25.0, 26.0, 25.0])
-    assert seen == [False, False, True] and w.flickers == 1
+    seen, _ = watched([25.0, 26.0, 25.0])
+    assert seen == [False, False, True]
 
 
 @pytest.mark.parametrize(
@@ -39,8 +39,8 @@ def test_a_change_undone_within_the_window_is_a_flicker():
     ],
 )
 def test_what_is_not_a_flicker(readings):
-    seen, w = watched(readings)
-    assert not any(seen) and w.flickers == 0
+    seen, _ = watched(readings)
+    assert not any(seen)
 
 
 def test_the_watch_round_trips_through_a_plain_dict():

@@ -96,9 +96,6 @@ class Estimator:
         self._i_off = lay.index("sensor_offset_k")
         self._i_meas = self._i_ts if self._i_ts is not None else 3  # what the sensor reads
         self._band_mode = cfg.band_mode
-        # auto's edge update assumes a reading changes only when the value crosses an edge;
-        # a sensor whose readings flicker has noise it was not told of: weigh its bands
-        self._soft_on_flicker = cfg.band_update == "auto" and self._band_mode == "edge"
         self._flicker = FlickerWatch(cfg.sensor_step_k, cfg.flicker_window_s)
         self._sp = SigmaPoints(n, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
         self._guard = DivergenceGuard(cfg.nis_window_ticks, cfg.nis_p, cfg.divergence_ticks)
@@ -259,13 +256,19 @@ class Estimator:
         return self._last
 
     def _watch_flicker(self, reading_k: float, dt: float) -> None:
-        """Count the sensor's flickers; `flicker_count` of them turn auto's edge update soft."""
+        """Count the sensor's flickers; `flicker_count` of them turn auto's edge update soft:
+        it assumes a reading changes only when the value crosses an edge, and a sensor whose
+        readings flicker has noise it was not told of (weigh its bands instead)."""
         if not self._flicker.observe(reading_k, dt):
             return
         self.counters["flickers"] += 1
-        if self._soft_on_flicker and self._flicker.flickers >= self.config.flicker_count:
+        cfg = self.config
+        if (
+            cfg.band_update == "auto"
+            and self._band_mode == "edge"
+            and self.counters["flickers"] >= cfg.flicker_count
+        ):
             self._band_mode = "soft"
-            self._soft_on_flicker = False
             self.counters["band_turned_soft"] += 1
 
     # ------------------------------------------------------------------ filter pieces
@@ -603,7 +606,6 @@ class Estimator:
             if d["band_update"] not in ("edge", "soft"):
                 raise ValueError(f"estimator state: band_update {d['band_update']!r}")
             est._band_mode = d["band_update"]
-            est._soft_on_flicker &= est._band_mode == "edge"
             est._flicker.load(d["flicker"])
         est._last = est._estimate({}, 0.0)
         return est

@@ -136,7 +136,7 @@ def first_order_lag(time_s: NDArray[np.float64], temp: NDArray[np.float64], tau:
 
 @dataclass
 class FlickerWatch:
-    """Counts a quantised sensor's flickers: a one-step change undone within `window_s`.
+    """Spots a quantised sensor's flickers: a one-step change undone within `window_s`.
 
     `observe` is called every tick with that tick's reading (NaN when there is none) and
     returns True when the reading undid the last change, back to the step before it, within
@@ -148,7 +148,6 @@ class FlickerWatch:
     last_k: float = math.nan  # the last valid reading
     direction: int = 0  # of the last one-step change: +1 up, -1 down, 0 none yet
     since_change_s: float = math.inf
-    flickers: int = 0
 
     def observe(self, reading_k: float, dt_s: float) -> bool:
         self.since_change_s += dt_s
@@ -164,7 +163,6 @@ class FlickerWatch:
         direction = 1 if change > 0 else -1
         flicker = direction == -self.direction and self.since_change_s <= self.window_s
         self.direction, self.since_change_s = direction, 0.0
-        self.flickers += flicker
         return flicker
 
     def to_dict(self) -> dict[str, Any]:
@@ -173,7 +171,6 @@ class FlickerWatch:
             "last_k": None if self.last_k != self.last_k else self.last_k,
             "direction": self.direction,
             "since_change_s": None if math.isinf(self.since_change_s) else self.since_change_s,
-            "flickers": self.flickers,
         }
 
     def load(self, d: dict[str, Any]) -> None:
@@ -182,4 +179,3 @@ class FlickerWatch:
         self.since_change_s = (
             math.inf if d["since_change_s"] is None else float(d["since_change_s"])
         )
-        self.flickers = int(d["flickers"])
