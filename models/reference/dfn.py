@@ -25,6 +25,14 @@ from .parameters import CAPACITY_AH, VOLTAGE_MIN_V, parameter_values
 MODEL_KINDS = ("DFN", "SPMe")
 DEFAULT_MODEL = "DFN"
 RTOL, ATOL = 1e-6, 1e-6
+# Every option whose default has changed between the PyBaMM releases packtherm supports is
+# set here, so the physics does not move with the installed release: 26.12 turned the heat
+# of mixing on by default (this cell's heat is Bernardi's, without it).
+MODEL_OPTIONS = {
+    "thermal": "lumped",
+    "use lumped thermal capacity": "true",
+    "heat of mixing": "false",
+}
 STOPS = ("samples", "steps")  # where the solver stops: every sample, or the current's steps
 
 
@@ -34,13 +42,14 @@ def make_model(kind: str = DEFAULT_MODEL) -> Any:
 
     if kind not in MODEL_KINDS:
         raise ValueError(f"model kind must be one of {MODEL_KINDS}, got {kind!r}")
-    options = {"thermal": "lumped", "use lumped thermal capacity": "true"}
-    return getattr(pybamm.lithium_ion, kind)(options)
+    return getattr(pybamm.lithium_ion, kind)(dict(MODEL_OPTIONS))
 
 
 def make_simulation(kind: str, pv: Any, **kwargs: Any) -> Any:
     """A PyBaMM Simulation on the reference mesh: 20 points across each layer, 30 in each
-    particle, refined towards the particle surface (exponential, stretch 3).
+    particle, refined towards the particle surface (exponential, stretch 3), with finite
+    volumes in the particles as well as across the layers (set here: PyBaMM 26.12 made a
+    6-point polynomial Galerkin method the particles' default).
 
     On a 3C pulse at SOC 0.1-0.15 and 15 degC (graphite nearly empty, the steepest case)
     this is within 0.12 mV of a 200-point uniform graphite-particle mesh; PyBaMM's default
@@ -53,11 +62,18 @@ def make_simulation(kind: str, pv: Any, **kwargs: Any) -> Any:
         pybamm.Exponential1DSubMesh, submesh_params={"side": "right", "stretch": 3.0}
     )
     submesh = dict(model.default_submesh_types)
-    submesh["negative particle"] = surface
-    submesh["positive particle"] = surface
+    methods = dict(model.default_spatial_methods)
+    for particle in ("negative particle", "positive particle"):
+        submesh[particle] = surface
+        methods[particle] = pybamm.FiniteVolume()
     var_pts = {"x_n": 20, "x_s": 20, "x_p": 20, "r_n": 30, "r_p": 30}
     return pybamm.Simulation(
-        model, parameter_values=pv, var_pts=var_pts, submesh_types=submesh, **kwargs
+        model,
+        parameter_values=pv,
+        var_pts=var_pts,
+        submesh_types=submesh,
+        spatial_methods=methods,
+        **kwargs,
     )
 
 

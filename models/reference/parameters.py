@@ -40,6 +40,7 @@ from numpy.typing import NDArray
 
 from ..cell.datasheet import TABLE1_CELL
 from ..units import FARADAY_C_PER_MOL, KELVIN, T_REF_K, arrhenius_factor
+from .pybamm_api import update_parameters
 
 CELL = TABLE1_CELL
 CAPACITY_AH = CELL.capacity_ah
@@ -140,7 +141,8 @@ def parameter_values(
     if cooling_w_per_k < 0 or not math.isfinite(cooling_w_per_k):
         raise ValueError(f"cooling_w_per_k must be finite and >= 0, got {cooling_w_per_k!r}")
     pv = pybamm.ParameterValues("Prada2013")
-    pv.update(
+    update_parameters(
+        pv,
         {
             "Open-circuit voltage at 0% SOC [V]": VOLTAGE_MIN_V,
             "Open-circuit voltage at 100% SOC [V]": VOLTAGE_MAX_V,
@@ -151,9 +153,11 @@ def parameter_values(
             "Negative electrode OCP entropic change [V.K-1]": graphite_entropic_v_per_k,
             "Positive electrode OCP entropic change [V.K-1]": lfp_entropic_v_per_k,
             "Reference temperature [K]": T_REF_K,
-        }
+        },
+        new_keys=False,
     )
-    pv.update(
+    update_parameters(
+        pv,
         {
             "Negative current collector thickness [m]": 1.2e-5,
             "Positive current collector thickness [m]": 1.6e-5,
@@ -164,10 +168,11 @@ def parameter_values(
             "Cell heat capacity [J.K-1.m-3]": CELL.thermal_mass_j_per_k / CELL.volume_m3,
             "Total heat transfer coefficient [W.m-2.K-1]": cooling_w_per_k / CELL.surface_m2,
         },
-        check_already_exists=False,
+        new_keys=True,
     )
     scale = CAPACITY_AH / _prada_capacity_ah(pv)
-    pv.update(
+    update_parameters(
+        pv,
         {
             "Electrode width [m]": pv["Electrode width [m]"] * scale,
             "Nominal cell capacity [A.h]": CAPACITY_AH,
@@ -177,7 +182,8 @@ def parameter_values(
             "Ambient temperature [K]": ambient_c + KELVIN,
             "Initial temperature [K]": (ambient_c if initial_temp_c is None else initial_temp_c)
             + KELVIN,
-        }
+        },
+        new_keys=False,
     )
     return pv
 

@@ -24,6 +24,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .pybamm_api import update_parameters
+
 HUGE_JIG_THERMAL_MASS_J_PER_K = 1e12
 
 
@@ -81,7 +83,8 @@ def build_thevenin(
 
     values = pybamm.ParameterValues("ECM_Example")
     current = pybamm.Interpolant(np.asarray(time_s), np.asarray(current_a), pybamm.t)
-    values.update(
+    update_parameters(
+        values,
         {
             "Cell capacity [A.h]": capacity_ah,
             "Nominal cell capacity [A.h]": capacity_ah,
@@ -105,7 +108,7 @@ def build_thevenin(
             "Lower voltage cut-off [V]": voltage_limits_v[0],
             "Upper voltage cut-off [V]": voltage_limits_v[1],
         },
-        check_already_exists=False,
+        new_keys=True,
     )
     solver = pybamm.IDAKLUSolver(rtol=rtol, atol=atol)
     return pybamm.Simulation(model, parameter_values=values, solver=solver)
