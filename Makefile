@@ -1,25 +1,46 @@
 # Developer entry points. `make demo` runs the main job on the bundled defaults, `make test`
 # runs the test suite (what CI runs); each creates .venv on first use and installs only
-# what its target needs.
+# what its target needs, at the versions of constraints.txt (tested together).
 PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
+LOCK := constraints.txt
+EXTRAS := dev,reference,train,mf4
+FAST := not physics and not vm and not slow
 
-.PHONY: demo tour test test-fast bench vm-deps wheel-check training-data forecast-model clean
+.PHONY: demo tour test test-fast test-latest lock bench vm-deps wheel-check training-data \
+	forecast-model clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
 
 # the package alone: what the demo and a gateway need
-$(VENV)/.installed-base: pyproject.toml setup.py | $(PY)
-	$(VENV)/bin/pip install --quiet -e .
+$(VENV)/.installed-base: pyproject.toml setup.py $(LOCK) | $(PY)
+	$(VENV)/bin/pip install --quiet -c $(LOCK) -e .
 	touch $@
 
 # + pytest, ruff, zenoh-cli (dev), PyBaMM, factor-analyzer (reference) and the CPU torch
 # (train): what the tests use
-$(VENV)/.installed-test: pyproject.toml setup.py | $(PY)
-	$(VENV)/bin/pip install --quiet -e ".[dev,reference,train,mf4]"
+$(VENV)/.installed-test: pyproject.toml setup.py $(LOCK) | $(PY)
+	$(VENV)/bin/pip install --quiet -c $(LOCK) -e ".[$(EXTRAS)]"
 	touch $@
+
+# Refresh the lock: the newest versions pyproject.toml's ranges allow today, resolved by
+# pip-tools for this Python and platform. Then run `make test` and commit constraints.txt.
+lock:
+	$(PYTHON) -m venv .venv-lock
+	.venv-lock/bin/pip install --quiet pip-tools
+	.venv-lock/bin/pip-compile --quiet --upgrade --extra $(EXTRAS) --strip-extras \
+		--no-emit-index-url --no-emit-find-links --output-file $(LOCK) pyproject.toml
+
+# Drift, found before a user finds it: a fresh venv with the newest versions the ranges
+# allow (no lock), and the fast suite with the physics reference tests.
+test-latest:
+	rm -rf .venv-latest
+	$(PYTHON) -m venv .venv-latest
+	.venv-latest/bin/pip install --quiet --upgrade -e ".[$(EXTRAS)]"
+	.venv-latest/bin/pip list --format=freeze > .venv-latest/versions.txt
+	.venv-latest/bin/python -m pytest -q -m "not vm and not slow"
 
 demo: $(VENV)/.installed-base
 	$(VENV)/bin/packtherm demo
@@ -33,7 +54,7 @@ test: $(VENV)/.installed-test
 
 # the edit-test loop: no PyBaMM solves, no VM boots, no full identifications
 test-fast: $(VENV)/.installed-test
-	$(PY) -m pytest -q -m "not physics and not vm and not slow"
+	$(PY) -m pytest -q -m "$(FAST)"
 
 bench: $(VENV)/.installed-test
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
@@ -58,4 +79,4 @@ wheel-check: $(VENV)/.installed-test
 	bash tools/check_wheel.sh $(PY)
 
 clean:
-	rm -rf $(VENV) out
+	rm -rf $(VENV) .venv-lock .venv-latest out
