@@ -21,7 +21,7 @@ def _update_keyword(update: Any) -> str:
     for keyword in ("strict", "check_already_exists"):
         if keyword in params:
             return keyword
-    raise RuntimeError(
+    raise TypeError(
         "PyBaMM's ParameterValues.update takes neither 'strict' nor 'check_already_exists' "
         f"(its parameters: {', '.join(params)})"
     )

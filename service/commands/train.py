@@ -30,7 +30,7 @@ from tqdm import tqdm
 
 from packtherm.models.forecast.channels import FEATURES, PAPER_INPUTS
 from packtherm.models.forecast.dataset import block_splits, of_split
-from packtherm.models.forecast.model_file import save_model
+from packtherm.models.forecast.model_file import CARD_SCHEMA, save_model
 from packtherm.models.forecast.network import FEEDBACKS, FORMS, NarxSpec
 
 from .. import forecast_inputs as fi
@@ -48,8 +48,7 @@ PRESETS = {
 DEFAULT_PRESET = "heat"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("train", help="train a NARX temperature forecaster on drive logs")
+def configure(p: argparse.ArgumentParser) -> None:
     fi.add_drive_options(p)  # train reads the manifest's train and val drives, never its test
     p.add_argument("--out", required=True, metavar="MODEL.npz", help="model file to write")
     p.add_argument(
@@ -74,7 +73,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="train,val,test shares of each DRIVE.csv log (default 0.7,0.15,0.15)")  # fmt: skip
     p.add_argument("--threads", type=int, default=1, help="torch threads, 1 or 2 (default 1)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.set_defaults(func=run)
+    p.set_defaults(func=run, needs=("torch",))
 
 
 def spec_of(args: argparse.Namespace, thermal_mass_j_per_k: float) -> NarxSpec:
@@ -141,10 +140,8 @@ def command_line(args: argparse.Namespace) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    try:
-        from packtherm.models.forecast.train_lm import LMSettings, TrainSettings, fit
-    except ImportError as exc:  # torch is the `train` extra
-        raise UserError(f"training needs torch (pip install 'packtherm[train]'): {exc}") from None
+    from packtherm.models.forecast.train_lm import LMSettings, TrainSettings, fit
+
     for opt in ("restarts", "epochs", "horizon", "row_stride", "threads"):
         fi.positive_int(f"--{opt.replace('_', '-')}", getattr(args, opt))
     if args.threads > 2:
@@ -197,7 +194,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     save_model(model, out)
-    card = {"schema": "packtherm.narx-card/1", "model": model.name, "file": out.name,
+    card = {"schema": CARD_SCHEMA, "model": model.name, "file": out.name,
             "spec": spec.to_dict(), **model.metadata}  # fmt: skip
     out.with_suffix(".json").write_text(json.dumps(card, indent=1) + "\n")
     tr = model.metadata["training"]

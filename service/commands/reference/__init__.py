@@ -14,11 +14,8 @@ from . import drive, hppc, ocv, sanity
 SUBCOMMANDS = (hppc, ocv, drive, sanity)
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "reference",
-        help="generate reference data from the PyBaMM physics cell (needs the 'reference' extra)",
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.set_defaults(needs=("pybamm",))  # every subcommand solves the physics cell
     rsub = p.add_subparsers(dest="reference_command", metavar="WHAT", required=True)
     for module in SUBCOMMANDS:
         module.register(rsub)

@@ -14,6 +14,7 @@ import numpy as np
 from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
 from packtherm.service.errors import UserError
+from packtherm.service.extras import require
 from packtherm.service.reference_cache import cache_key, copy_from_cache, store_in_cache
 
 AMBIENT_RANGE_C = (-20.0, 60.0)
@@ -48,15 +49,12 @@ def add_ambient_option(p: argparse.ArgumentParser) -> None:
 
 
 def require_pybamm() -> str:
-    """PyBaMM's version; a one-line error if the `reference` extra is not installed."""
-    try:
-        import pybamm
-    except ImportError:
-        raise UserError(
-            "the reference commands need PyBaMM: pip install 'packtherm[reference]'"
-        ) from None
+    """PyBaMM's version (one line if it is missing or unsupported), its logging quietened."""
+    found = require("pybamm")
+    import pybamm
+
     pybamm.set_logging_level("ERROR")
-    return str(pybamm.__version__)
+    return found
 
 
 def check_cooling(value: float) -> None:
