@@ -11,8 +11,7 @@ from packtherm.models.numbers import significant as sig
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("cell", help="validate a cell-parameter file and summarise it")
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("file", nargs="?", help=f"cell YAML (default: bundled {DEFAULT_CELL})")
     p.set_defaults(func=run)
 

@@ -38,12 +38,8 @@ from packtherm.service.sampler import Sample, Sampler, ingest
 KMH_PER_MPS = 3.6
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "decode",
-        help="decode a CAN log or live bus into 1 Hz drive-log samples and print counters",
-        description=__doc__.split("\n\n")[1],
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.split("\n\n")[1]
     p.add_argument(
         "log",
         nargs="?",

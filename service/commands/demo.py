@@ -46,12 +46,8 @@ DEMO_LIMIT_C = 27.0
 SHOW_EVERY_S = 60  # one listen line per minute of the trip, and every pre-cool switch
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "demo",
-        help="the whole onboard chain on the bundled CAN log (virtual bus, Zenoh on loopback)",
-        description=__doc__.split("\n\n")[1],
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.split("\n\n")[1]
     p.add_argument("--speed", type=float, default=25.0, help="times real time (default 25)")
     p.add_argument("--limit", type=float, default=DEMO_LIMIT_C, metavar="DEG_C",
                    help=f"pre-cooling limit (default {DEMO_LIMIT_C:g}; the service's is 35)")  # fmt: skip
@@ -68,15 +64,27 @@ def _free_loopback_port() -> int:
 def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.speed) and 1.0 <= args.speed <= 1000.0):
         raise UserError(f"--speed must be within 1..1000, got {args.speed!r}")
+    try:
+        precool = PrecoolSettings(limit_c=args.limit)
+    except ValueError as exc:
+        raise UserError(f"--limit: {exc}") from None
     out = Path(args.out)
+    made = [p for p in (out, *out.parents) if not p.exists()]  # what this run creates
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise UserError(f"--out: cannot create {out} ({exc.strerror})") from None
     try:
-        precool = PrecoolSettings(limit_c=args.limit)
-    except ValueError as exc:
-        raise UserError(f"--limit: {exc}") from None
+        return _demo(args, out, precool)
+    except KeyboardInterrupt:
+        for folder in made:  # innermost first; only what this run made and left empty
+            if not any(folder.iterdir()):
+                folder.rmdir()
+        print("packtherm demo: interrupted; no plot written", file=sys.stderr)
+        return 130
+
+
+def _demo(args: argparse.Namespace, out: Path, precool: PrecoolSettings) -> int:
     channel = f"packtherm-demo-{os.getpid()}"
     endpoint = f"tcp/127.0.0.1:{_free_loopback_port()}"
     config = load_config(overrides={"can.interface": "virtual", "can.channel": channel})

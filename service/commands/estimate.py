@@ -42,12 +42,8 @@ _DIGITS = {"time_s": 3, "temp_est_sigma_k": 5, "soc_est_sigma_pct": 4, "r_scale_
            "resets": 0}  # fmt: skip
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "estimate",
-        help="Kalman-corrected TECM on reference drive logs against their physics truth",
-        description=__doc__.splitlines()[0] if __doc__ else None,
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.splitlines()[0] if __doc__ else None
     p.add_argument("drives", nargs="+", metavar="DRIVE.csv", help="reference drive logs")
     p.add_argument("--cell", help=f"cell YAML (default: bundled {DEFAULT_CELL})")
     p.add_argument("--pack", default="160S20P", help="pack layout, e.g. 160S5P (default 160S20P)")

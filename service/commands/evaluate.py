@@ -32,8 +32,7 @@ from ..errors import UserError
 START = "the true temperature; TECM state from an open-loop TECM run re-anchored to it"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("evaluate", help="score NARX, TECM-forward and baseline forecasts on drives")
+def configure(p: argparse.ArgumentParser) -> None:
     fi.add_drive_options(p, "manifest splits to evaluate (default test)")
     p.add_argument("--model", help=f"NARX model file (default: bundled {fi.DEFAULT_MODEL})")
     p.add_argument("--compare", nargs="+", default=[], metavar="MODEL", help="more NARX models")

@@ -52,8 +52,7 @@ LABELS = {
 }
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("identify", help="identify TECM cell parameters from HPPC logs")
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("hppc", nargs="+", metavar="HPPC.csv", help="HPPC logs, one per ambient")
     p.add_argument("--out", required=True, metavar="CELL.yaml", help="cell-parameter file to write")
     p.add_argument("--report", metavar="DIR", help="write report.json and PNGs here")

@@ -21,6 +21,7 @@ from typing import Any, TextIO
 from packtherm.drivers.zenoh_publisher import KINDS
 from packtherm.drivers.zenoh_session import (
     ANY_LOOPBACK_PORT,
+    QUICK_RECONNECT,
     SERVICE_ENDPOINT,
     ZenohConfigError,
     ZenohSettings,
@@ -33,12 +34,8 @@ from packtherm.service.errors import UserError
 HEADER = "time      vehicle       T now  T+60s  T+120s   peak (in)   pre-cool"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "listen",
-        help="show the service's forecasts and pre-cooling advice as they arrive",
-        description=__doc__.split("\n\n")[1],
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.split("\n\n")[1]
     p.add_argument("--vehicle", default="*", help="vehicle id (default: all, '*')")
     p.add_argument("--key", action="append", choices=KINDS,
                    help="with --json: the payload kinds to print (repeatable; default all)")  # fmt: skip
@@ -50,7 +47,9 @@ def register(sub: argparse._SubParsersAction) -> None:
 
 
 def subscriber_settings(args: argparse.Namespace) -> ZenohSettings:
-    defaults = ZenohSettings(connect=(SERVICE_ENDPOINT,), default_listen=(ANY_LOOPBACK_PORT,))
+    defaults = ZenohSettings(
+        connect=(SERVICE_ENDPOINT,), default_listen=(ANY_LOOPBACK_PORT,), extra=QUICK_RECONNECT
+    )
     try:
         return settings_from_args(args, defaults)
     except ZenohConfigError as exc:
@@ -65,6 +64,7 @@ def run(args: argparse.Namespace) -> int:
     settings = subscriber_settings(args)
     kinds = set(args.key or KINDS) if args.json else {"forecast", "precool"}
     view = TableView(sys.stdout)
+    status = Status(", ".join(settings.connect) or "the zenoh network", sys.stderr)
     deadline = None if args.seconds is None else time.monotonic() + args.seconds
     lines = 0
     try:
@@ -78,8 +78,12 @@ def run(args: argparse.Namespace) -> int:
                 try:
                     got = sub.queue.get(timeout=timeout)
                 except queue.Empty:
+                    status.idle(sub.missed)
                     continue
+                status.heard(sub.missed)
                 kind = got.key.rsplit("/", 1)[-1]
+                if kind == "forecast":
+                    status.tick(str(got.payload.get("vehicle_id")), got.payload.get("tick"))
                 if kind not in kinds:
                     continue
                 if args.json:
@@ -87,11 +91,70 @@ def run(args: argparse.Namespace) -> int:
                     lines += 1
                 else:
                     lines += view.update(kind, got.payload)
+            status.heard(sub.missed)
     except ZenohConfigError as exc:
         raise UserError(str(exc)) from None
     except KeyboardInterrupt:
         pass
+    status.summary(lines, "lines" if args.json else "forecasts")
     return 0
+
+
+class Status:
+    """What the listener says on stderr besides the payloads: that it is waiting (nothing
+    heard yet, or nothing for a while), the samples zenoh's miss detection counted as
+    lost, and a summary at the end."""
+
+    FIRST_WAIT_S = 2.0
+    REPEAT_WAIT_S = 10.0
+
+    def __init__(self, endpoint: str, out: TextIO, clock=time.monotonic) -> None:
+        self.endpoint = endpoint
+        self.out = out
+        self.clock = clock
+        self.last_heard = clock()
+        self.next_say = self.last_heard + self.FIRST_WAIT_S
+        self.missed_shown = 0
+        self.last_tick: dict[str, int] = {}  # per vehicle, of its forecasts
+
+    def tick(self, vehicle: str, tick: object) -> None:
+        """Say which of a vehicle's forecast ticks never came (before this listener joined,
+        or lost beyond what zenoh recovered); a service that restarted counts afresh."""
+        if not isinstance(tick, int):
+            return
+        before = self.last_tick.get(vehicle, 0)
+        if tick > before + 1:
+            span = f"tick {before + 1}" if tick == before + 2 else f"ticks {before + 1}-{tick - 1}"
+            when = "before this listener heard it" if before == 0 else "lost"
+            self._say(f"{vehicle}: forecast {span} not received ({when})")
+        self.last_tick[vehicle] = tick
+
+    def idle(self, missed: int) -> None:
+        self._misses(missed)
+        now = self.clock()
+        if now >= self.next_say:
+            quiet = now - self.last_heard
+            self._say(f"waiting for {self.endpoint} (nothing received for {quiet:.0f} s)")
+            self.next_say = now + self.REPEAT_WAIT_S
+
+    def heard(self, missed: int) -> None:
+        self.last_heard = self.clock()
+        self.next_say = self.last_heard + self.REPEAT_WAIT_S
+        self._misses(missed)
+
+    def _misses(self, missed: int) -> None:
+        if missed > self.missed_shown:
+            self._say(
+                f"missed {missed - self.missed_shown} sample(s) (zenoh's miss detection; "
+                f"{missed} in all)"
+            )
+            self.missed_shown = missed
+
+    def summary(self, lines: int, what: str) -> None:
+        self._say(f"{lines} {what} shown, {self.missed_shown} sample(s) missed")
+
+    def _say(self, text: str) -> None:
+        print(f"packtherm listen: {text}", file=self.out, flush=True)
 
 
 class TableView:

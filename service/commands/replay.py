@@ -21,12 +21,8 @@ from packtherm.service.errors import UserError
 log = logging.getLogger("packtherm.can")
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "replay",
-        help="put a CAN log onto a bus at its recorded pace (like canplayer)",
-        description=__doc__.split("\n\n")[1],
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.split("\n\n")[1]
     p.add_argument(
         "log", help="CAN log file (candump .log, .asc, .blf, ...; .mf4 needs packtherm[mf4])"
     )

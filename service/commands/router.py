@@ -20,27 +20,24 @@ import threading
 from packtherm.drivers.zenoh_session import (
     ZenohConfigError,
     ZenohSettings,
+    ZenohUnavailableError,
     add_zenoh_arguments,
+    open_session,
     settings_from_args,
 )
-from packtherm.service.errors import UserError
+from packtherm.service.errors import UnavailableError, UserError
 
 DEPOT_ENDPOINT = "tcp/0.0.0.0:7447"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "router",
-        help="a depot Zenoh router for the fleet (zenoh in router mode)",
-        description=__doc__.split("\n\n")[1],
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.split("\n\n")[1]
     p.add_argument("--seconds", type=float, help="stop after this long (default: until SIGTERM)")
     add_zenoh_arguments(p)
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    import zenoh
 
     if args.mode not in (None, "router"):
         raise UserError(f"--mode: a router runs in router mode, got {args.mode!r}")
@@ -49,9 +46,10 @@ def run(args: argparse.Namespace) -> int:
     defaults = ZenohSettings(mode="router", default_listen=(DEPOT_ENDPOINT,))
     try:
         settings = settings_from_args(args, defaults)
-        conf = settings.zenoh_config()
-        session = zenoh.open(conf)
-    except (ZenohConfigError, zenoh.ZError) as exc:
+        session = open_session(settings)
+    except ZenohUnavailableError as exc:
+        raise UnavailableError(f"cannot start the router: {exc}") from None
+    except ZenohConfigError as exc:
         raise UserError(f"cannot start the router: {exc}") from None
     stop = threading.Event()
     previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGTERM, signal.SIGINT)}

@@ -17,31 +17,30 @@ import logging
 import math
 import signal
 import sys
+import time
 from typing import Any
 
-from packtherm.drivers.can_source import SourceError
+from packtherm.drivers.can_source import LogSource, SourceError
 from packtherm.drivers.signal_map import SignalMapError
 from packtherm.drivers.zenoh_publisher import ZenohPublisher, key_of
 from packtherm.drivers.zenoh_session import (
     ZenohConfigError,
+    ZenohUnavailableError,
     add_zenoh_arguments,
     settings_from_args,
 )
 from packtherm.models.cell.params import CellParameterError
 from packtherm.models.forecast import ModelFileError
 from packtherm.service.config import ConfigError, ServiceConfig, load_config
-from packtherm.service.errors import ServiceConfigError, UserError
+from packtherm.service.errors import ServiceConfigError, UnavailableError, UserError
 from packtherm.service.runner import Runner
 
 log = logging.getLogger("packtherm.service")
+OPEN_RETRIES_S = (1.0, 2.0)  # a busy port or a missing router: tried three times in 3 s
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "run",
-        help="the onboard service: CAN -> estimate -> forecast -> pre-cooling advice over Zenoh",
-        description=__doc__.split("\n\n")[1],
-    )
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = __doc__.split("\n\n")[1]
     p.add_argument("--config", help="service config YAML (default: the bundled example)")
     p.add_argument("--log", metavar="FILE", help="replay this CAN log instead of reading the bus")
     p.add_argument("--speed", type=float, default=1.0,
@@ -80,10 +79,15 @@ def run(args: argparse.Namespace) -> int:
     if args.speed != 1.0 and not args.log:
         raise UserError("--speed goes with --log (a live bus runs in real time)")
     config = config_from_args(args)
+    log_source = None
+    if args.log:  # read up to its first frame now: a bad log is said before anything starts
+        try:
+            log_source = LogSource(args.log, speed=None if args.speed == 0 else args.speed)
+        except SourceError as exc:
+            raise UserError(str(exc)) from None
     publisher = ZenohPublisher(config.zenoh, config.vehicle_id)
     try:
-        runner = Runner(config, publisher, log_path=args.log, speed=args.speed,
-                        save_state=not args.no_state)  # fmt: skip
+        runner = Runner(config, publisher, frame_source=log_source, save_state=not args.no_state)
     except (CellParameterError, ModelFileError, SignalMapError, SourceError) as exc:
         raise ServiceConfigError(str(exc)) from None
     announce(config, runner, args)
@@ -91,10 +95,7 @@ def run(args: argparse.Namespace) -> int:
         s: signal.signal(s, lambda *_: runner.stop()) for s in (signal.SIGTERM, signal.SIGINT)
     }
     try:
-        try:
-            publisher.open()
-        except ZenohConfigError as exc:
-            raise ServiceConfigError(str(exc)) from None
+        open_publisher(publisher)
         try:
             runner.run()
         except SourceError as exc:
@@ -113,13 +114,29 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def open_publisher(publisher: ZenohPublisher) -> None:
+    """Open the Zenoh session, retrying a runtime condition (a port in use, no router) after
+    each of `OPEN_RETRIES_S`; then `UnavailableError` (exit 75: systemd restarts it)."""
+    for wait_s in (*OPEN_RETRIES_S, None):
+        try:
+            publisher.open()
+            return
+        except ZenohConfigError as exc:
+            raise ServiceConfigError(str(exc)) from None
+        except ZenohUnavailableError as exc:
+            publisher.close()
+            if wait_s is None:
+                raise UnavailableError(f"zenoh: {exc}") from None
+            log.warning("zenoh: %s; trying again in %g s", exc, wait_s)
+            time.sleep(wait_s)
+
+
 def announce(config: ServiceConfig, runner: Runner, args: argparse.Namespace) -> None:
     """What the service starts with: where it publishes, what is missing, what was resumed."""
     say = lambda msg: print(f"packtherm run: {msg}", file=sys.stderr, flush=True)  # noqa: E731
+    pace = "as fast as possible" if args.speed == 0 else f"at {args.speed:g}x real time"
     source = (
-        f"log {args.log} at {args.speed:g}x"
-        if args.log
-        else (f"{config.can.interface} {config.can.channel}")
+        f"log {args.log} {pace}" if args.log else f"{config.can.interface} {config.can.channel}"
     )
     say(f"vehicle {config.vehicle_id}, {config.pack} pack, hA {config.cooling_w_per_k:g} W/K per cell, "
         f"reading {source}")  # fmt: skip

@@ -35,13 +35,11 @@ DEFAULT_DBC = "can/packtherm.dbc"
 DEFAULT_CHARGE_S = 300.0
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        "simulate",
-        help="simulate a drive (driver + vehicle + TECM) and write drive.csv, can.log, drive.png",
-        description="Drive a cycle with a driver model, the vehicle's longitudinal dynamics and "
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Drive a cycle with a driver model, the vehicle's longitudinal dynamics and "
         "the TECM at 1 Hz; write DIR/drive.csv (drive-log format, with each second's district), "
-        "DIR/can.log (candump -l at the DBC's cycle times), DIR/drive.png and DIR/summary.json.",
+        "DIR/can.log (candump -l at the DBC's cycle times), DIR/drive.png and DIR/summary.json."
     )
     p.add_argument("--cycle", default="bus-route", help=f"{' | '.join(CYCLES)} (default bus-route)")
     p.add_argument("--driver", default="A", help=f"{' | '.join(PROFILES)} (default A)")

@@ -35,25 +35,22 @@ from packtherm.models.style.features import (
 )
 from packtherm.models.style.pca import PcaError, PcaResult, principal_components
 
+from ..cli import ALIASES
 from ..errors import UserError
 from ..style_report import DriveTrace, StyleSetup, write_report
 from ..style_table import FeatureTable, read_feature_table, write_feature_table
 
 COMMAND = "styles"
-OLD_NAME = "drivers"  # the command's name before 0.2; an alias for one release
+OLD_NAME = next(old for old, new in ALIASES.items() if new == COMMAND)  # an alias for a release
 REQUIRED = ("time_s", "speed_kmh", "accel_mps2")
 WHOLE_DRIVE = "all"
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser(
-        COMMAND,
-        aliases=[OLD_NAME],
-        help="driving-style analysis: behaviour variables, PCA, KMO and Bartlett's test "
-        f"(alias: {OLD_NAME})",
-        description="Classify driving style (paper Table 3), extract the seven behaviour "
+def configure(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Classify driving style (paper Table 3), extract the seven behaviour "
         "variables per driver x district (Tables 4-7) and run PCA with KMO and Bartlett's "
-        "test (Tables 8-10). Writes report.json, report.md and PNG plots into --out.",
+        "test (Tables 8-10). Writes report.json, report.md and PNG plots into --out."
     )
     p.add_argument("drives", nargs="*", metavar="DRIVE.csv", help="drive logs, one per driver")
     p.add_argument("--table", metavar="FEATURES.csv", help="a ready table of the seven variables")

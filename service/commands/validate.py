@@ -37,8 +37,7 @@ QUANTISED_K = (
 )
 
 
-def register(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("validate", help="compare the TECM with measured drive logs")
+def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("drives", nargs="+", metavar="DRIVE.csv", help="drive logs (drive-log CSV)")
     p.add_argument("--cell", help=f"cell YAML (default: bundled {DEFAULT_CELL})")
     p.add_argument("--pack", default="160S20P", help="pack layout, e.g. 160S20P (default)")
