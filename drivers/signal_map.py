@@ -7,7 +7,8 @@ Format (YAML; other top-level sections belong to other parts of the service)::
       interface: socketcan        # any python-can interface name
       channel: vcan0
       dbc: ../can/packtherm.dbc   # relative to this file
-      # any further key is passed to python-can's Bus (bitrate, fd, ...)
+      # further keys go to python-can's Bus: its options for this interface (bitrate, fd,
+      # receive_own_messages, ...); any other key is refused
     sampler:
       stale_after_s: 2.0
     signals:                      # input (drive-log column) -> DBC signal
@@ -31,12 +32,14 @@ from typing import Any
 
 from packtherm.models.param_file import Fields, read_yaml_mapping
 
+from .bus_options import bus_option_names
 from .csv_log import DRIVE_COLUMNS
 
 # Model inputs a CAN signal can feed: the drive-log columns that come from the bus
 # (accel_mps2 is derived from speed, time_s from the frames' timestamps).
 INPUTS = tuple(c for c in DRIVE_COLUMNS if c not in ("time_s", "accel_mps2"))
 SAMPLE_MODES = ("latest", "mean")
+CAN_KEYS = ("interface", "channel", "dbc")  # and the python-can options of the interface
 SIGNAL_KEYS = ("message", "signal", "scale", "offset", "min", "max", "sample")
 SAMPLER_KEYS = ("stale_after_s",)
 DEFAULT_STALE_AFTER_S = 2.0
@@ -101,6 +104,7 @@ def parse_can_config(doc: Any, path: Path) -> CanConfig:
     dbc_path = (path.parent / dbc).resolve()
     if not dbc_path.is_file():
         raise can_doc.fail("dbc", f"file not found: {dbc_path}")
+    can_doc.reject_unknown((*CAN_KEYS, *sorted(bus_option_names(interface))))
 
     sampler = f.section("sampler", {})
     sampler.reject_unknown(SAMPLER_KEYS)

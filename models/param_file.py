@@ -8,6 +8,7 @@ caller's (each file kind has its own), so a command can tell whose input was wro
 
 from __future__ import annotations
 
+import difflib
 import math
 from collections.abc import Iterable, Mapping
 from pathlib import Path
@@ -41,6 +42,12 @@ def read_yaml_mapping(path: str | Path, error: type[Exception]) -> dict[str, Any
     if not isinstance(doc, dict):
         raise error(f"{path}: expected a mapping at top level")
     return doc
+
+
+def nearest(word: object, known: Iterable[str]) -> str:
+    """'; did you mean X?' for the known word closest to `word`, or ''."""
+    close = difflib.get_close_matches(str(word), list(known), n=1, cutoff=0.6)
+    return f"; did you mean {close[0]!r}?" if close else ""
 
 
 class Fields:
@@ -79,11 +86,14 @@ class Fields:
         return Fields(self.raw(key, default), self.error, self.origin, self.where(key))
 
     def reject_unknown(self, known: Iterable[str]) -> None:
-        """An error for the first key that is not in `known`, listing the known ones."""
-        allowed = list(known)
+        """An error for the first key that is not in `known`, listing the known ones and
+        naming the nearest (a typo's likely intent)."""
+        allowed = [str(k) for k in known]
         for key in self.doc:
             if key not in allowed:
-                raise self.fail(str(key), f"unknown key (known: {', '.join(allowed)})")
+                raise self.fail(
+                    str(key), f"unknown key (known: {', '.join(allowed)}){nearest(key, allowed)}"
+                )
 
     def number(
         self,

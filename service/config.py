@@ -39,12 +39,20 @@ from packtherm.drivers.signal_map import INPUTS, CanConfig, SignalMapError, pars
 from packtherm.drivers.zenoh_session import MODES, ZenohSettings
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.forecast.precool import PrecoolSettings
-from packtherm.models.param_file import Fields, read_yaml_mapping
+from packtherm.models.param_file import Fields, nearest, read_yaml_mapping
+
+from .reference_cache import CACHE_ENV
 
 DEFAULT_CONFIG = "config/default.yaml"
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 DEFAULT_MODEL = "models/narx-city-bus.npz"
 ENV_PREFIX = "PACKTHERM_"
+# PACKTHERM_ variables that are not configuration keys, and who reads them
+OTHER_ENV = {
+    CACHE_ENV: "the physics-reference cache",
+    "PACKTHERM_REQUIRE_VCAN_VM": "the tests: the real-SocketCAN VM test must run",
+    "PACKTHERM_VCAN_VM_CACHE": "tools/vcan-vm: where the VM's kernel is kept",
+}
 CAN_SECTIONS = ("vehicle_id", "can", "sampler", "signals")
 REQUIRED_INPUTS = ("current_a",)
 SECTIONS: dict[str, dict[str, Any]] = {  # section -> key -> default
@@ -55,7 +63,13 @@ SECTIONS: dict[str, dict[str, Any]] = {  # section -> key -> default
     "estimator": {},
     "inputs": {},
     "forecast": {"scenarios": ["heat-average", "recent"], "horizon_s": 120, "advice_scenario": ""},
-    "precool": {"limit_c": 35.0, "hysteresis_k": 0.5, "min_on_s": 60.0, "min_off_s": 30.0},
+    "precool": {
+        "limit_c": 35.0,
+        "hysteresis_k": 0.5,
+        "min_on_s": 60.0,
+        "min_off_s": 30.0,
+        "min_power_w": 1000.0,
+    },
     "state": {"dir": "", "save_every_s": 10.0, "max_age_s": 900.0},
     "health": {"every_s": 5.0},
     "zenoh": {"mode": "peer", "connect": [], "listen": None, "config": None},
@@ -142,8 +156,14 @@ def apply_env(doc: dict[str, Any], env: Mapping[str, str], path: Path) -> dict[s
         for key in keys:
             targets[f"{section}_{key}".upper()] = (section, key)
     for name, text in env.items():
-        if not name.startswith(ENV_PREFIX) or name[len(ENV_PREFIX) :] not in targets:
+        if not name.startswith(ENV_PREFIX) or name in OTHER_ENV:
             continue
+        if name[len(ENV_PREFIX) :] not in targets:
+            known = [ENV_PREFIX + t for t in targets]
+            raise ConfigError(
+                f"{name}: names no configuration key{nearest(name, known)} "
+                f"(variables: {ENV_PREFIX}<SECTION>_<KEY>, e.g. {ENV_PREFIX}PRECOOL_LIMIT_C)"
+            )
         where = targets[name[len(ENV_PREFIX) :]]
         default = SECTIONS.get(where[0], {}).get(where[1]) if len(where) == 2 else None
         _set(doc, ".".join(where), _parse_env(name, text, where, default))
@@ -219,6 +239,7 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
         hysteresis_k=pc.number("hysteresis_k", 0.5, ge=0, le=10),
         min_on_s=pc.number("min_on_s", 60.0, ge=0),
         min_off_s=pc.number("min_off_s", 30.0, ge=0),
+        min_power_w=pc.number("min_power_w", 1000.0, ge=0),
     )
     st = sections["state"]
     state_dir = _state_dir(st, path)

@@ -2,12 +2,15 @@
 
 `UserError` (exit 2) is a mistake in an argument or an input file; `ServiceConfigError` (exit 78,
 EX_CONFIG from sysexits.h) is a service configuration the service cannot start with, so
-a supervisor (systemd) can tell a broken configuration from a crash.
+a supervisor (systemd) can tell a broken configuration from a crash; `UnavailableError`
+(exit 75, EX_TEMPFAIL) is a condition of the moment, a port in use or no router, which a
+supervisor should retry.
 """
 
 from __future__ import annotations
 
 EX_USAGE_ERROR = 2
+EX_TEMPFAIL = 75
 EX_CONFIG = 78
 
 
@@ -17,3 +20,7 @@ class UserError(Exception):
 
 class ServiceConfigError(UserError):
     """The service's configuration (or a file it names) is unusable; exit status 78."""
+
+
+class UnavailableError(Exception):
+    """Something the command needs is not available now (the message names it); exit 75."""

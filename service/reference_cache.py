@@ -16,9 +16,11 @@ import shutil
 from pathlib import Path
 from typing import Any
 
+CACHE_ENV = "PACKTHERM_CACHE_DIR"
+
 
 def cache_dir() -> Path:
-    env = os.environ.get("PACKTHERM_CACHE_DIR")
+    env = os.environ.get(CACHE_ENV)
     if env:
         return Path(env)
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"

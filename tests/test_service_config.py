@@ -41,7 +41,7 @@ def test_the_bundled_config_and_its_defaults():
 def test_environment_over_the_file_and_overrides_over_both(tmp_path):
     env = {"PACKTHERM_PRECOOL_LIMIT_C": "33.5", "PACKTHERM_VEHICLE_ID": "bus-042",
            "PACKTHERM_ZENOH_CONNECT": "tcp/10.0.0.1:7447, tcp/10.0.0.2:7447",
-           "PACKTHERM_STATE_DIR": str(tmp_path), "PACKTHERM_UNRELATED": "x"}  # fmt: skip
+           "PACKTHERM_STATE_DIR": str(tmp_path), "PACKTHERM_CACHE_DIR": "x"}  # fmt: skip
     c = load_config(env=env)
     assert c.precool.limit_c == 33.5 and c.vehicle_id == "bus-042"
     assert c.zenoh.connect == ("tcp/10.0.0.1:7447", "tcp/10.0.0.2:7447")

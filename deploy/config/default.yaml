@@ -7,7 +7,8 @@ can:
   interface: socketcan        # any python-can interface name
   channel: vcan0
   dbc: ../can/packtherm.dbc   # path relative to this config file
-  # any further key is passed to python-can's Bus (bitrate, fd, ...)
+  # further keys go to python-can's Bus: its options for this interface (bitrate, fd,
+  # receive_own_messages, ...); any other key is refused
 sampler:
   stale_after_s: 2.0          # an input older than this is stale (left out, not reused)
 signals:                      # model input (drive-log column name) -> DBC signal
@@ -40,6 +41,7 @@ precool:
   hysteresis_k: 0.5           # switch off only once the peak is this far below the limit
   min_on_s: 60.0
   min_off_s: 30.0
+  min_power_w: 1000.0         # the least a recommendation asks of the chiller (its minimum output)
 state:
   dir: ""                     # "": $STATE_DIRECTORY (systemd), else ~/.local/state/packtherm
   save_every_s: 10.0
