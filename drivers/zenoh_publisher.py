@@ -19,13 +19,15 @@ from typing import Any
 
 import orjson
 
-from .zenoh_session import ZenohConfigError, ZenohSettings
+from .zenoh_session import ZenohSettings, open_session
 
 log = logging.getLogger("packtherm.zenoh")
 
 KINDS = ("estimate", "forecast", "precool", "health")
 ROOT = "vehicle/{vehicle_id}/bms/thermal"
-CACHE_SAMPLES = 4
+# the last minute of each kind at 1 Hz (a forecast is ~3 kB): what a subscriber that joins
+# late, or started before the service, gets at once, and what miss recovery can resend
+CACHE_SAMPLES = 60
 HEARTBEAT_S = 1.0
 
 
@@ -62,11 +64,7 @@ class ZenohPublisher:
         import zenoh
         from zenoh.ext import CacheConfig, MissDetectionConfig, declare_advanced_publisher
 
-        conf = self.settings.zenoh_config()
-        try:
-            self._session = zenoh.open(conf)
-        except zenoh.ZError as exc:
-            raise ZenohConfigError(f"cannot open the zenoh session: {exc}") from None
+        self._session = open_session(self.settings)
         for kind in self.kinds:
             self._publishers[kind] = declare_advanced_publisher(
                 self._session,

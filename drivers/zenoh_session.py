@@ -12,16 +12,57 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 MODES = ("peer", "client", "router")
 SERVICE_ENDPOINT = "tcp/127.0.0.1:7447"  # where the service listens by default
 ANY_LOOPBACK_PORT = "tcp/127.0.0.1:0"
+# a subscriber tries its endpoint again every 0.1-0.5 s (zenoh's default backs off to 4 s),
+# so one started before the service connects within half a second of it
+QUICK_RECONNECT = {
+    "connect/retry": '{"period_init_ms": 100, "period_max_ms": 500, "period_increase_factor": 1.5}'
+}
 
 
 class ZenohConfigError(ValueError):
     """The Zenoh settings are unusable; the message names the flag or file."""
+
+
+class ZenohUnavailableError(RuntimeError):
+    """The settings are fine but the network is not, now: a port in use, no router to
+    connect to. A supervisor should retry (the message names the endpoint)."""
+
+
+_RUST_SOURCE = re.compile(r"\s*\bat \S+\.rs:\d+\.?")
+_IN_USE = re.compile(r"bound to (\S+?):? \[.*?(Address already in use|address in use)", re.I | re.S)
+_NO_ROUTER = re.compile(r"Unable to connect to any of \[?([^\]]*)\]?", re.I)
+
+
+def open_session(settings: ZenohSettings):
+    """`zenoh.open` on these settings; `ZenohUnavailableError` for a runtime condition (a port
+    in use, no router), `ZenohConfigError` otherwise, each one line without zenoh's
+    Rust source locations."""
+    import zenoh
+
+    conf = settings.zenoh_config()
+    try:
+        return zenoh.open(conf)
+    except zenoh.ZError as exc:
+        raise classify_open_error(str(exc)) from None
+
+
+def classify_open_error(text: str) -> ZenohConfigError | ZenohUnavailableError:
+    """The exception a failed `zenoh.open` means (see `open_session`)."""
+    if match := _IN_USE.search(text):
+        return ZenohUnavailableError(
+            f"cannot listen on {match.group(1)}: the address is in use (another zenoh "
+            "process on this port?)"
+        )
+    if match := _NO_ROUTER.search(text):
+        return ZenohUnavailableError(f"cannot connect to {match.group(1).strip() or 'a router'}")
+    return ZenohConfigError(f"cannot open the zenoh session: {_RUST_SOURCE.sub('', text)}")
 
 
 @dataclass(frozen=True)
@@ -97,4 +138,5 @@ def settings_from_args(
         config_file=Path(file) if file else None,
         multicast_scouting=defaults.multicast_scouting,
         default_listen=defaults.default_listen,
+        extra=dict(defaults.extra),
     )

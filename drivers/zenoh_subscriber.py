@@ -1,9 +1,11 @@
 """Subscribe to the service's payloads over Zenoh (what `packtherm listen` shows).
 
-An `AdvancedSubscriber` with history: on joining it asks the publishers' caches for their
-latest sample (so a late subscriber sees the current forecast at once), and it recovers
-or reports samples it missed (heartbeats). Payloads arrive as decoded JSON on a queue;
-one that is not JSON is counted, not raised.
+An `AdvancedSubscriber` with history: on joining, and whenever a publisher appears later,
+it asks the publishers' caches for what they hold (so a late subscriber sees the current
+forecast at once, and one that started before the service gets its first ticks), and it
+recovers from the cache or counts (`missed`) samples it missed (heartbeats and sequence
+numbers). Payloads arrive as decoded JSON on a queue; one that is not JSON is counted,
+not raised.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ import queue
 from dataclasses import dataclass
 from typing import Any
 
-from .zenoh_publisher import ROOT
-from .zenoh_session import ZenohConfigError, ZenohSettings
+from .zenoh_publisher import CACHE_SAMPLES, ROOT
+from .zenoh_session import ZenohSettings, open_session
 
 
 @dataclass(frozen=True)
@@ -37,18 +39,14 @@ class ZenohSubscriber:
         self._sub: Any = None
 
     def open(self) -> ZenohSubscriber:
-        import zenoh
         from zenoh.ext import HistoryConfig, RecoveryConfig, declare_advanced_subscriber
 
-        try:
-            self._session = zenoh.open(self.settings.zenoh_config())
-        except zenoh.ZError as exc:
-            raise ZenohConfigError(f"cannot open the zenoh session: {exc}") from None
+        self._session = open_session(self.settings)
         self._sub = declare_advanced_subscriber(
             self._session,
             self.key,
             self._on_sample,
-            history=HistoryConfig(detect_late_publishers=True, max_samples=1),
+            history=HistoryConfig(detect_late_publishers=True, max_samples=CACHE_SAMPLES),
             recovery=RecoveryConfig(heartbeat=True),
             subscriber_detection=True,
         )
