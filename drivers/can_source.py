@@ -36,6 +36,8 @@ from typing import Any, Protocol, Self
 
 import can
 
+from .csv_log import csv_format_of
+
 log = logging.getLogger("packtherm.can")
 
 Frame = tuple[float, can.Message]
@@ -330,6 +332,20 @@ def _shown(text: str) -> str:
     return repr(cut + ("..." if len(text) > SHOWN_CHARS else ""))
 
 
+def _refuse_time_series_csv(path: Path) -> None:
+    """A drive or HPPC log handed over as a CAN log: say what it is and who reads it
+    (python-can's CSV reader would fail on its first row with an unpacking error)."""
+    if ".csv" not in [s.lower() for s in path.suffixes[-2:]]:
+        return
+    found = csv_format_of(path)
+    if found is not None:
+        kind, readers = found
+        raise SourceError(
+            f"{path}: a {kind} CSV, not a CAN log (CAN logs: candump .log, .asc, .blf, .trc, "
+            f"python-can's .csv; a {kind} is read by {readers})"
+        )
+
+
 class LogSource(_Closable):
     """Frames from a CAN log file in any format python-can reads (chosen by its suffix).
 
@@ -367,6 +383,7 @@ class LogSource(_Closable):
         self.first_unreadable: str | None = None  # where and what: "at line 3: '...'"
         self.frames_read = 0
         self._lines: _CountedLines | None = None
+        _refuse_time_series_csv(self.path)
         self._open()
         # fail now, not when iterating, if the file holds no readable frame
         self._pending = self._frames()

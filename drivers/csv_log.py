@@ -42,6 +42,32 @@ class LogFormatError(ValueError):
     """A CSV log is malformed; the message names the file, and the row and column if any."""
 
 
+# What each CSV time-series format is and which commands read it (for a file handed to a
+# command that takes another format)
+CSV_FORMATS = {
+    "drive log": (
+        DRIVE_COLUMNS,
+        "packtherm validate, estimate, evaluate, styles and reference drive",
+    ),
+    "HPPC log": (HPPC_COLUMNS, "packtherm identify"),
+}
+
+
+def csv_format_of(path: str | Path) -> tuple[str, str] | None:
+    """(format, the commands that read it) if the file's header is a drive or HPPC log's."""
+    path = Path(path)
+    opener = gzip.open if path.suffix == ".gz" else open
+    try:
+        with opener(path, "rt", newline="") as f:
+            header = {h.strip() for h in next(csv.reader(f), [])}
+    except (OSError, EOFError, UnicodeDecodeError, csv.Error):
+        return None
+    for name, (columns, readers) in CSV_FORMATS.items():
+        if set(columns) <= header:
+            return name, readers
+    return None
+
+
 def read_csv_rows(path: str | Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """Header (stripped names) and the non-empty data rows with their row numbers.
 

@@ -21,6 +21,8 @@ import numpy as np
 from .network import NarxModel, NarxSpec, Normalisation
 
 SCHEMA = "packtherm.narx/1"
+CARD_SCHEMA = "packtherm.narx-card/1"  # MODEL.json, which `train` writes beside MODEL.npz
+CARD_MAX_BYTES = 4 << 20
 ARRAYS = ("w1", "b1", "w2", "b2", "in_mean", "in_std", "fb_mean", "fb_std", "out_mean", "out_std")
 
 
@@ -52,6 +54,7 @@ def save_model(model: NarxModel, path: str | Path) -> None:
 def load_model(path: str | Path) -> NarxModel:
     """Read and validate a model file; any problem -> `ModelFileError`."""
     path = Path(path)
+    _refuse_card(path)
     try:
         with np.load(path, allow_pickle=False) as z:
             data = {k: z[k] for k in z.files}
@@ -65,6 +68,25 @@ def load_model(path: str | Path) -> NarxModel:
         return _from_arrays(data)
     except ModelFileError as exc:
         raise ModelFileError(f"{path}: {exc}") from None
+
+
+def _refuse_card(path: Path) -> None:
+    """The model's card (`train` writes MODEL.json beside MODEL.npz) handed over as the
+    model: say so and name the file it describes."""
+    try:
+        with path.open("rb") as f:
+            head = f.read(1)
+            if head != b"{":
+                return
+            card = json.loads(head + f.read(CARD_MAX_BYTES))
+    except (OSError, ValueError):
+        return
+    if isinstance(card, dict) and card.get("schema") == CARD_SCHEMA:
+        model = path.with_name(str(card.get("file") or path.with_suffix(".npz").name))
+        raise ModelFileError(
+            f"{path}: the model's card (its metadata and how it was trained), not the model: "
+            f"the model is {model}"
+        )
 
 
 def _from_arrays(data: dict[str, np.ndarray]) -> NarxModel:
