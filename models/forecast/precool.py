@@ -19,6 +19,13 @@ For a forecast T(t), t = 1..H s, and a limit T_lim (default 35 degC, the top of 
 The recommendation switches on when the forecast reaches the limit and off only once the
 peak has fallen `hysteresis_k` below it, each state held at least `min_on_s` / `min_off_s`
 (a 1 Hz forecast wobbling around the limit would otherwise toggle the chiller).
+
+What is asked of the chiller: while the recommendation is on, `cooling_power_w` is the
+required power, but never less than `min_power_w`, the least a chiller can usefully give
+(its compressor's minimum stable output). A crossing that needs less is still a crossing,
+so the recommendation switches on, and a recommendation held on by the hysteresis asks
+for that minimum; "pre-cool at 0 kW" is never said. While it is off, `cooling_power_w` is
+0. `required_power_w` is the exact figure either way.
 """
 
 from __future__ import annotations
@@ -42,13 +49,14 @@ class PrecoolSettings:
     hysteresis_k: float = 0.5
     min_on_s: float = 60.0
     min_off_s: float = 30.0
+    min_power_w: float = 1000.0  # the least a recommendation asks for (module docstring)
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.limit_c) and -40.0 <= self.limit_c <= 100.0):
             raise PrecoolSettingsError(
                 f"limit_c: must be within -40..100 degC, got {self.limit_c!r}"
             )
-        for name in ("hysteresis_k", "min_on_s", "min_off_s"):
+        for name in ("hysteresis_k", "min_on_s", "min_off_s", "min_power_w"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise PrecoolSettingsError(f"{name}: must be a finite number >= 0, got {v!r}")
@@ -64,7 +72,8 @@ class Advice:
     peak_c: float
     peak_in_s: int
     crossing_in_s: int | None  # first second at or above the limit, None if not within H
-    cooling_power_w: float  # extra pack cooling that holds the forecast at the ceiling
+    cooling_power_w: float  # what is asked: 0 while off, at least min_power_w while on
+    required_power_w: float  # extra pack cooling that holds the forecast at the ceiling
     reason: str
 
     def to_dict(self) -> dict[str, Any]:
@@ -77,6 +86,7 @@ class Advice:
             "crossing_in_s": self.crossing_in_s,
             "lead_time_s": self.crossing_in_s,
             "cooling_power_w": round(self.cooling_power_w, 1),
+            "required_power_w": round(self.required_power_w, 1),
             "reason": self.reason,
         }
 
@@ -145,7 +155,8 @@ class PrecoolAdvisor:
         if changed:
             self.recommend, self.since_s = want, now_s
             self.switches += 1
-        return Advice(want, changed, s.limit_c, peak, peak_in, crossing, power, reason)
+        asked = max(power, s.min_power_w) if want else 0.0
+        return Advice(want, changed, s.limit_c, peak, peak_in, crossing, asked, power, reason)
 
     def to_dict(self) -> dict[str, Any]:
         return {
