@@ -14,9 +14,9 @@ echo "== build the wheel"
 wheel=$(ls "$work"/dist/packtherm-*.whl)
 echo "$wheel"
 
-echo "== fresh venv, install the wheel (no extras)"
+echo "== fresh venv, install the wheel (no extras, at the locked versions)"
 "$python" -m venv "$work/venv"
-"$work/venv/bin/pip" install --quiet "$wheel"
+"$work/venv/bin/pip" install --quiet -c "$repo/constraints.txt" "$wheel"
 
 cd "$work"  # neutral directory: nothing of the checkout on sys.path
 echo "== import every module"
