@@ -44,6 +44,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import read_drive_log
 from packtherm.models.cell.accuracy import (
     PROTOCOL_TARGETS_V,
@@ -51,7 +52,7 @@ from packtherm.models.cell.accuracy import (
     compare,
     missed_targets,
 )
-from packtherm.models.cell.params import CellParameters, load_cell_parameters
+from packtherm.models.cell.params import CellParameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.protocols.hppc_variants import DEFAULT_VARIANT, VARIANTS
 from packtherm.service.cli import main as packtherm
@@ -317,7 +318,7 @@ def candidate(cell: Path, target: Path, ocv_test: bool, results_file: Path) -> N
         if results_file.is_relative_to(ROOT)
         else str(results_file),
     }
-    from packtherm.models.cell.params import save_cell_parameters
+    from packtherm.drivers.cell_file import save_cell_parameters
 
     save_cell_parameters(CellParameters.from_dict(d, origin=str(cell)), target)
     print(f"wrote {target}")

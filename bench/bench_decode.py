@@ -54,7 +54,7 @@ from can_synth import DEFAULT_CONFIG, encode_drive, load, synthetic_drive, write
 
 from packtherm.drivers.can_decode import Decoder  # noqa: E402
 from packtherm.drivers.can_source import BusSource, LogSource  # noqa: E402
-from packtherm.service.sampler import Sampler, ingest  # noqa: E402
+from packtherm.service.onboard.sampler import Sampler, ingest  # noqa: E402
 
 UNMAPPED_PER_MAPPED = 9
 

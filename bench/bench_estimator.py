@@ -45,8 +45,8 @@ from typing import Any
 import numpy as np
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import read_drive_log
-from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm, TecmState
 from packtherm.models.estimation import EstimatorConfig
 from packtherm.models.estimation.consistency import cooling_consistency
@@ -485,7 +485,7 @@ def main() -> int:
     args = ap.parse_args()
     base = EstimatorConfig()
     if args.config:
-        from packtherm.models.param_file import read_yaml_mapping
+        from packtherm.drivers.yaml_file import read_yaml_mapping
 
         base = base.replace(**read_yaml_mapping(args.config, SystemExit))
     if not args.sensor_step > 0:

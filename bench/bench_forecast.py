@@ -36,18 +36,19 @@ from typing import Any
 import numpy as np
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.drive_sets import load_manifest
+from packtherm.drivers.model_file import load_model
 from packtherm.models.forecast import closed_loop
 from packtherm.models.forecast.channels import feature_matrix
-from packtherm.models.forecast.dataset import load_manifest, of_split
+from packtherm.models.forecast.dataset import of_split
 from packtherm.models.forecast.evaluation import TruthStart, evaluate_drive, score
 from packtherm.models.forecast.forecaster import Forecaster
-from packtherm.models.forecast.model_file import load_model
 from packtherm.models.forecast.network import NarxSpec
 from packtherm.models.forecast.scenarios import ONBOARD_SCENARIOS, SCENARIOS
 from packtherm.models.forecast.train_lm import TrainSettings, fit
 from packtherm.service.commands.train import PRESETS
-from packtherm.service.forecast_report import PAPER_TABLE12
+from packtherm.service.offline.forecast_report import PAPER_TABLE12
 
 ROOT = Path(__file__).resolve().parents[1]
 ONBOARD = "heat-average"  # the scenario the service uses (chosen on the val split)

@@ -41,12 +41,12 @@ sys.path.insert(0, str(ROOT / "tests"))
 from service_helpers import BUNDLED_LOG, free_port, start_subscriber  # noqa: E402
 
 from packtherm.deploy import bundled  # noqa: E402
+from packtherm.drivers.cell_file import load_cell_parameters  # noqa: E402
 from packtherm.drivers.zenoh_publisher import ZenohPublisher  # noqa: E402
 from packtherm.drivers.zenoh_session import ZenohSettings  # noqa: E402
-from packtherm.models.cell.params import load_cell_parameters  # noqa: E402
 from packtherm.models.cell.tecm import PackLayout, Tecm  # noqa: E402
-from packtherm.service.config import load_config  # noqa: E402
-from packtherm.service.runner import Runner  # noqa: E402
+from packtherm.service.onboard.config import load_config  # noqa: E402
+from packtherm.service.onboard.runner import Runner  # noqa: E402
 
 TARGETS = {"tick_p99_ms": 2.0, "sim_s_per_s": 1000.0, "rss_mb": 150.0, "first_publish_s": 3.0}
 RSS_SCRIPT = """
@@ -133,7 +133,7 @@ def resident_memory(hours: float, work: Path) -> dict:
     assert rc == "0", out.stdout + out.stderr
     bare = subprocess.run(
         [sys.executable, "-c", RSS_SCRIPT, sys.executable, "-c",
-         "import numpy, scipy, zenoh, can, cantools, filterpy, packtherm.service.runner"],
+         "import numpy, scipy, zenoh, can, cantools, filterpy, packtherm.service.onboard.runner"],
         capture_output=True, text=True, env=env,
     )  # fmt: skip
     return {

@@ -30,7 +30,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from packtherm.models.param_file import Fields, read_yaml_mapping
+from packtherm.drivers.yaml_file import read_yaml_mapping
+from packtherm.models.document import Fields
 
 from .bus_options import bus_option_names
 from .csv_log import DRIVE_COLUMNS

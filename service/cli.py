@@ -14,7 +14,7 @@ import sys
 from collections.abc import Sequence
 from importlib.metadata import PackageNotFoundError, version
 
-from .errors import (
+from packtherm.service.errors import (
     EX_CONFIG,
     EX_TEMPFAIL,
     EX_USAGE_ERROR,
@@ -108,7 +108,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     # warnings (a bus that went away, a state not resumed) as one line naming the command
     logging.basicConfig(level=logging.WARNING, format=f"packtherm {args.command}: %(message)s")
 
-    from . import extras
+    from packtherm.service import extras
 
     needs = getattr(args, "needs", ())
     try:

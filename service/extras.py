@@ -16,7 +16,7 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 
-from .errors import UserError
+from packtherm.service.errors import UserError
 
 
 @dataclass(frozen=True)

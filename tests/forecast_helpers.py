@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import CellParameters, load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.models.cell.params import CellParameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.forecast.dataset import Drive
 from packtherm.models.forecast.network import NarxModel, NarxSpec, Normalisation

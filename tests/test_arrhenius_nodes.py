@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.identification.arrhenius_nodes import (
     arrhenius_interp,
     dense_axis,

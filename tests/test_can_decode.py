@@ -24,7 +24,7 @@ from packtherm.drivers.signal_map import (
     load_can_config,
     parse_can_config,
 )
-from packtherm.service.sampler import Sampler, ingest
+from packtherm.service.onboard.sampler import Sampler, ingest
 
 
 def decode_frames(config_path: Path, frames: list[can.Message]):

@@ -19,7 +19,7 @@ from packtherm.drivers import can_source
 from packtherm.drivers.can_decode import Decoder
 from packtherm.drivers.can_source import Backoff, BusSource, LogSource, SourceError
 from packtherm.service.commands.replay import replay
-from packtherm.service.sampler import Sampler, ingest
+from packtherm.service.onboard.sampler import Sampler, ingest
 
 
 @pytest.fixture(scope="module")

@@ -11,12 +11,9 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters, save_cell_parameters
 from packtherm.models.cell.datasheet import TABLE1_CELL
-from packtherm.models.cell.params import (
-    CellParameterError,
-    load_cell_parameters,
-    save_cell_parameters,
-)
+from packtherm.models.cell.params import CellParameterError
 from packtherm.service.cli import COMMANDS, build_parser
 
 DEFAULT = bundled("cells/lfp-20ah.yaml")

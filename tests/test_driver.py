@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.vehicle_file import load_vehicle
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.drive.cycles import bus_route, drive_statistics, nedc
 from packtherm.models.drive.driver import PROFILES, RoutePlanner, SpeedController, TracePlanner
 from packtherm.models.drive.simulation import drive_kinematics, run_drive
-from packtherm.models.drive.vehicle import load_vehicle
 
 BUS = load_vehicle(bundled("vehicles/city-bus.yaml"))
 TECM = Tecm(load_cell_parameters(bundled("cells/lfp-20ah.yaml")), PackLayout(160, 20))

@@ -7,7 +7,7 @@ import pytest
 from cell_factory import dynamic_profile
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.estimation.consistency import cooling_consistency
 from packtherm.models.estimation.sensor import quantise

@@ -12,7 +12,7 @@ from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.estimation import Estimator, EstimatorConfig, EstimatorConfigError
 from packtherm.models.estimation.guard import DivergenceGuard

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.estimation import Estimator, EstimatorConfig
 from packtherm.models.estimation.sensor import FlickerWatch

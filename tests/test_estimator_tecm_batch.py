@@ -11,8 +11,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.cell.exact_steps import rc_step, rc_step_scaled
-from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm, TecmState
 from packtherm.models.estimation import perturb_cell
 from packtherm.models.units import KELVIN

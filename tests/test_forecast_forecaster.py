@@ -156,7 +156,8 @@ def test_the_runtime_imports_without_torch():
     code = (
         "import sys; sys.modules['torch'] = None\n"
         "import packtherm.models.forecast as f, packtherm.service.commands.evaluate\n"
-        "assert f.load_model and f.Forecaster\n"
+        "from packtherm.drivers.model_file import load_model\n"
+        "assert load_model and f.Forecaster\n"
         "assert sys.modules['torch'] is None\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 from forecast_helpers import HEAT_SPEC, random_model
 
-from packtherm.models.forecast.model_file import ModelFileError, load_model, save_model
+from packtherm.drivers.model_file import load_model, save_model
+from packtherm.models.forecast.model_arrays import ModelFileError
 from packtherm.models.forecast.network import NarxSpec
 
 

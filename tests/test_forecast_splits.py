@@ -10,13 +10,13 @@ import pytest
 from forecast_helpers import HEAT_SPEC, bundled_cell, tecm_drive
 
 from packtherm.drivers.csv_log import write_drive_log
+from packtherm.drivers.drive_sets import load_manifest
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.forecast.dataset import (
     DatasetError,
     block_splits,
     closed_loop_windows,
     data_hash,
-    load_manifest,
     of_split,
     open_loop_rows,
 )

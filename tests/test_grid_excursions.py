@@ -9,8 +9,8 @@ import pytest
 from cell_factory import constant_cell
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.cell.excursions import GridExcursions
-from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import Tecm
 from packtherm.models.units import KELVIN
 from packtherm.service.cli import main

@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import write_hppc_log
-from packtherm.models.cell.params import CellParameters, load_cell_parameters
+from packtherm.models.cell.params import CellParameters
 from packtherm.models.identification.identify import IdentificationError, identify_cell
 from packtherm.models.protocols.hppc import HppcProtocol
 from packtherm.models.protocols.hppc_log import HppcLog

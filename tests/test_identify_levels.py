@@ -102,7 +102,7 @@ def test_merged_relaxation_gives_the_scan_of_every_sample():
     import dataclasses
 
     from packtherm.deploy import bundled
-    from packtherm.models.cell.params import load_cell_parameters
+    from packtherm.drivers.cell_file import load_cell_parameters
     from packtherm.models.identification.level_fit import (
         FitSettings,
         LogArrays,

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.identification.identify import identify_cell
 from packtherm.models.identification.level_fit import LevelFit
 from packtherm.models.identification.ocv import (
@@ -22,8 +22,8 @@ from packtherm.models.identification.ocv_curve import (
     OCV_METHODS,
     SOC_STEP_METHODS,
 )
-from packtherm.models.identification.protocol import sample_period_s, thin_for_fit
 from packtherm.models.identification.segments import Run, segment_runs
+from packtherm.models.identification.thinning import sample_period_s, thin_for_fit
 from packtherm.models.protocols.hppc import HppcProtocol
 from packtherm.models.protocols.hppc_log import HppcLog
 from packtherm.models.protocols.hppc_variants import VARIANTS, variant

@@ -24,7 +24,7 @@ from packtherm.models.forecast.precool import PrecoolAdvisor, PrecoolSettings
 from packtherm.service.cli import main
 from packtherm.service.commands import run as run_command
 from packtherm.service.commands.listen import format_line
-from packtherm.service.config import ConfigError, load_config
+from packtherm.service.onboard.config import ConfigError, load_config
 
 CONFIG = bundled("config/default.yaml")
 DRIVE_CSV = bundled("logs/bus-route-aggressive-25c.drive.csv")

@@ -12,13 +12,14 @@ from matplotlib.text import Text
 from test_styles_cli import _drive, _write_with_districts
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import RC_NAMES, load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.models.cell.params import RC_NAMES
 from packtherm.models.style.features import FEATURE_NAMES
 from packtherm.models.style.pca import principal_components
-from packtherm.service import style_report
 from packtherm.service.cli import main
 from packtherm.service.commands import identify
-from packtherm.service.style_table import read_feature_table
+from packtherm.service.offline import style_report
+from packtherm.service.offline.style_table import read_feature_table
 
 matplotlib.use("Agg")
 # a temperature unit other than °C: "degC", "deg C", "(C)", "25 C"

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from packtherm.drivers.signal_map import INPUTS, SignalSpec
-from packtherm.service.sampler import PHASE_S, Sampler
+from packtherm.service.onboard.sampler import PHASE_S, Sampler
 
 SPEED, CURRENT, TEMP = (INPUTS.index(n) for n in ("speed_kmh", "current_a", "temp_c"))
 SIGNALS = {

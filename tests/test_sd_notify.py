@@ -6,7 +6,7 @@ import socket
 
 import pytest
 
-from packtherm.service.sd_notify import Notifier, watchdog_interval_s
+from packtherm.service.onboard.sd_notify import Notifier, watchdog_interval_s
 
 
 @pytest.fixture()

@@ -10,7 +10,7 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
-from packtherm.service.config import ConfigError, load_config
+from packtherm.service.onboard.config import ConfigError, load_config
 
 DEFAULT = bundled("config/default.yaml")
 

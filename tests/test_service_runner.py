@@ -19,10 +19,10 @@ import pytest
 from service_helpers import CELL_TEMP_ID, check_payload, cut_log
 
 from packtherm.deploy import bundled
-from packtherm.service import state_store
-from packtherm.service.config import load_config
-from packtherm.service.runner import Runner
-from packtherm.service.sd_notify import Notifier
+from packtherm.service.onboard import state_store
+from packtherm.service.onboard.config import load_config
+from packtherm.service.onboard.runner import Runner
+from packtherm.service.onboard.sd_notify import Notifier
 
 
 class ListSink:

@@ -11,12 +11,12 @@ import pytest
 
 from packtherm.deploy import bundled
 from packtherm.drivers.can_log import DEFAULT_SIGNAL_COLUMNS
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import read_drive_log
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.vehicle_file import load_vehicle
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.drive.driver import PROFILES
 from packtherm.models.drive.simulation import run_drive
-from packtherm.models.drive.vehicle import load_vehicle
 from packtherm.service.cli import main
 
 SHORT = ["--route-scale", "0.15"]  # ~1.1 km: a few stops in each district

@@ -9,7 +9,7 @@ import subprocess
 import sys
 import time
 
-from packtherm.service import state_store
+from packtherm.service.onboard import state_store
 
 
 def test_round_trip_and_the_reasons_it_is_not_resumed(tmp_path):
@@ -37,7 +37,7 @@ def test_a_corrupt_file_is_reported_kept_aside_and_ignored(tmp_path):
 WRITER = """
 import sys, time
 from pathlib import Path
-from packtherm.service import state_store
+from packtherm.service.onboard import state_store
 path = Path(sys.argv[1])
 big = {"history": [float(i) for i in range(200_000)]}
 k = 0

@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.vehicle_file import load_vehicle
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.drive.driver import PROFILES
 from packtherm.models.drive.simulation import run_drive
-from packtherm.models.drive.vehicle import load_vehicle
 from packtherm.models.style.features import FEATURE_NAMES, aggressive_mask
 from packtherm.models.style.pca import principal_components
 from packtherm.service.cli import main

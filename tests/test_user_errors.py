@@ -6,7 +6,8 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import METADATA_KEYS, load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.models.cell.params import METADATA_KEYS
 from packtherm.service.cli import main
 
 CELL = bundled("cells/lfp-20ah.yaml")

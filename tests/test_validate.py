@@ -8,8 +8,8 @@ import json
 import numpy as np
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters, save_cell_parameters
 from packtherm.drivers.csv_log import write_drive_log
-from packtherm.models.cell.params import load_cell_parameters, save_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.units import KELVIN
 from packtherm.service.cli import main

@@ -8,16 +8,12 @@ import pytest
 import yaml
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.vehicle_file import load_vehicle
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.drive.driver import PROFILES
 from packtherm.models.drive.simulation import run_drive
-from packtherm.models.drive.vehicle import (
-    VehicleParameterError,
-    load_vehicle,
-    pack_current_a,
-    vehicle_from_dict,
-)
+from packtherm.models.drive.vehicle import VehicleParameterError, pack_current_a, vehicle_from_dict
 
 BUS = bundled("vehicles/city-bus.yaml")
 

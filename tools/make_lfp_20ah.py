@@ -15,12 +15,9 @@ from pathlib import Path
 
 import numpy as np
 
+from packtherm.drivers.cell_file import save_cell_parameters
 from packtherm.models.cell.datasheet import TABLE1_CELL
-from packtherm.models.cell.params import (
-    CellParameters,
-    butler_volmer_factor_many,
-    save_cell_parameters,
-)
+from packtherm.models.cell.params import CellParameters, butler_volmer_factor_many
 from packtherm.models.units import KELVIN, arrhenius_factor
 
 SOC = np.round(np.arange(0.1, 1.01, 0.1), 2)

@@ -223,7 +223,7 @@ def _run(argv: Sequence[object]) -> None:
 
 def _build_one(drive: Drive, work: Path) -> str | None:
     """Simulate `drive` and replay it through the physics cell; None or an error message."""
-    from packtherm.models.drive.vehicle import load_vehicle
+    from packtherm.drivers.vehicle_file import load_vehicle
 
     out = work / f"{drive.name}.csv"
     part = work / f".{drive.name}.part.csv"

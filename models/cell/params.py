@@ -28,14 +28,12 @@ from __future__ import annotations
 import math
 from bisect import bisect_right
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
-from ..param_file import Fields, read_yaml_mapping
+from ..document import Fields
 from . import flags as fl
 from .interp import Bilinear, Trilinear
 
@@ -236,26 +234,6 @@ class CellParameters:
     def from_dict(cls, d: dict[str, Any], origin: str = "cell parameters") -> CellParameters:
         """Build and validate from the file representation; errors name `origin` and the field."""
         return _from_dict(cls, d, origin)
-
-
-def load_cell_parameters(path: str | Path) -> CellParameters:
-    """Read and validate a cell-parameter YAML file."""
-    d = read_yaml_mapping(path, CellParameterError)
-    return CellParameters.from_dict(d, origin=str(path))
-
-
-def save_cell_parameters(params: CellParameters, path: str | Path) -> None:
-    """Write `params` as YAML (flow style for the numeric lists, so tables stay readable)."""
-
-    class _Dumper(yaml.SafeDumper):
-        pass
-
-    def _list(dumper: yaml.SafeDumper, data: list) -> yaml.Node:
-        flow = all(not isinstance(x, dict) for x in data)
-        return dumper.represent_sequence("tag:yaml.org,2002:seq", data, flow_style=flow)
-
-    _Dumper.add_representer(list, _list)
-    Path(path).write_text(yaml.dump(params.to_dict(), Dumper=_Dumper, sort_keys=False, width=100))
 
 
 # ---------------------------------------------------------------- parsing and validation

@@ -12,17 +12,17 @@ P_rad, the thermal-management power, is a pump/fan base load plus the heat the
 cooling removes divided by a chiller COP, and zero when the pack is not cooled.
 
 Parameters are data: a vehicle YAML (`schema: packtherm.vehicle/1`, see
-deploy/vehicles/city-bus.yaml) validated by `load_vehicle`.
+deploy/vehicles/city-bus.yaml), validated by `vehicle_from_dict` (`packtherm.drivers.vehicle_file`
+reads the file).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
-from ..param_file import Fields, read_yaml_mapping
+from ..document import Fields
 
 SCHEMA = "packtherm.vehicle/1"
 AIR_CONSTANT = 21.15  # eq. 18: C_D A u^2 / 21.15 with u in km/h gives newtons
@@ -187,8 +187,3 @@ def vehicle_from_dict(d: dict[str, Any], origin: str = "vehicle") -> VehiclePara
             "rotating_mass_factor", f"must be >= 1, got {values['rotating_mass_factor']!r}"
         )
     return VehicleParameters(**values)
-
-
-def load_vehicle(path: str | Path) -> VehicleParameters:
-    """Read and validate a vehicle YAML file."""
-    return vehicle_from_dict(read_yaml_mapping(path, VehicleParameterError), origin=str(path))

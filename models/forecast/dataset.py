@@ -1,9 +1,9 @@
-"""Drives for training and evaluation: reading logs, the manifest, splits, training arrays.
+"""Drives for training and evaluation: the `Drive`, splits, training arrays.
 
 A `Drive` is one contiguous 1 Hz stretch of a drive log with its vehicle (pack layout,
-cooling hA per cell) and split. Drives come from a reference-drive manifest
-(`manifest.json` of `tools/reference_drives.py`: per drive its csv, split, pack and
-cooling) or from drive logs named on the command line with one pack and cooling for all.
+cooling hA per cell) and split, made from the log's columns by `drive_from_table`. The
+files (drive logs, and the reference-drive manifest of `tools/reference_drives.py`: per
+drive its csv, split, pack and cooling) are read by `packtherm.drivers.drive_sets`.
 
 Splits are whole drives (the manifest's) or, for logs without one, contiguous blocks of
 each log, 70/15/15 % in time order (`block_splits`), never shuffled samples. Training
@@ -16,15 +16,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from packtherm.drivers.csv_log import LogFormatError, read_drive_log
 from packtherm.models.cell.tecm import PackLayout
 
 from .channels import CHANNELS, I_AMBIENT, FeatureContext, feature_matrix
@@ -81,81 +79,38 @@ class Drive:
         )
 
 
-def read_drive(
-    path: str | Path,
+def drive_from_table(
+    log: Mapping[str, NDArray[np.float64]],
     pack: PackLayout,
     cooling_w_per_k: float,
     split: str = "test",
-    name: str | None = None,
+    name: str = "drive",
+    source: str = "",
+    sha256: str = "",
     info: dict[str, Any] | None = None,
 ) -> Drive:
-    """Read a drive log (DESIGN.md format, 1 Hz) as a `Drive`."""
-    path = Path(path)
-    try:
-        log = read_drive_log(path)
-    except LogFormatError as exc:
-        raise DatasetError(str(exc)) from None
-    t = log["time_s"]
+    """A drive log's columns (the drive-log CSV's names, 1 Hz) as a `Drive`."""
+    t = np.asarray(log["time_s"], dtype=float)
     if len(t) < 2 or not np.allclose(np.diff(t), 1.0, atol=1e-6):
-        raise DatasetError(f"{path}: the forecaster needs 1 Hz samples (time_s steps of 1 s)")
+        raise DatasetError(
+            f"{source or name}: the forecaster needs 1 Hz samples (time_s steps of 1 s)"
+        )
     raw = np.column_stack(
         [
             log["current_a"],
             log["voltage_v"],
             log["speed_kmh"],
             log["accel_mps2"],
-            log["soc_pct"] / 100.0,
+            np.asarray(log["soc_pct"]) / 100.0,
             log["accel_pedal_pct"],
             log["ambient_c"],
         ]
     )
     assert raw.shape[1] == len(CHANNELS)
-    digest = hashlib.sha256(path.read_bytes()).hexdigest()
     return Drive(
-        name or path.name.split(".")[0],
-        split,
-        pack,
-        float(cooling_w_per_k),
-        t,
-        raw,
-        log["temp_c"],
-        str(path),
-        digest,
-        dict(info or {}),
-    )
-
-
-def load_manifest(path: str | Path, splits: Iterable[str] | None = None) -> list[Drive]:
-    """The drives of a reference-drive manifest (all, or those of `splits`), in its order."""
-    path = Path(path)
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise DatasetError(f"{path}: cannot read the manifest ({exc})") from None
-    entries = doc.get("drives") if isinstance(doc, dict) else None
-    if not isinstance(entries, list):
-        raise DatasetError(f"{path}: no 'drives' list")
-    wanted = set(splits or SPLITS)
-    drives = []
-    for k, e in enumerate(entries):
-        try:
-            split = str(e["split"])
-            if split not in SPLITS:
-                raise DatasetError(f"{path}: drive {k}: split {split!r} is not one of {SPLITS}")
-            if split not in wanted:
-                continue
-            csv = path.parent / str(e.get("csv", f"{e['name']}.csv"))
-            pack = PackLayout.parse(str(e["pack"]))
-            cooling = float(e["cooling_w_per_k"])
-        except (KeyError, TypeError, ValueError) as exc:
-            if isinstance(exc, DatasetError):
-                raise
-            raise DatasetError(f"{path}: drive {k}: bad or missing field ({exc})") from None
-        drive = read_drive(csv, pack, cooling, split, str(e.get("name", csv.stem)), e)
-        if e.get("sha256") and e["sha256"] != drive.sha256:
-            raise DatasetError(f"{csv}: sha256 differs from the manifest's (rebuilt since?)")
-        drives.append(drive)
-    return drives
+        name, split, pack, float(cooling_w_per_k), t, raw, np.asarray(log["temp_c"], dtype=float),
+        source, sha256, dict(info or {}),
+    )  # fmt: skip
 
 
 def block_splits(drive: Drive, fractions: Sequence[float] = (0.7, 0.15, 0.15)) -> list[Drive]:

@@ -27,8 +27,8 @@ from .level_fit import (
     history_profile,
     relaxation_is_informative,
 )
-from .protocol import sample_period_s, thin_for_fit
 from .segments import IdentificationError, Level, Run, find_levels, segment_runs
+from .thinning import sample_period_s, thin_for_fit
 
 
 @dataclass

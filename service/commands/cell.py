@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.numbers import significant as sig
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"

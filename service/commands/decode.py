@@ -33,7 +33,7 @@ from packtherm.drivers.signal_map import (
 )
 from packtherm.models.numbers import significant
 from packtherm.service.errors import UserError
-from packtherm.service.sampler import Sample, Sampler, ingest
+from packtherm.service.onboard.sampler import Sample, Sampler, ingest
 
 KMH_PER_MPS = 3.6
 

@@ -36,10 +36,10 @@ from packtherm.drivers.zenoh_session import ZenohSettings
 from packtherm.drivers.zenoh_subscriber import ZenohSubscriber
 from packtherm.models.forecast.precool import PrecoolSettings
 from packtherm.service.commands.listen import HEADER, TableView
-from packtherm.service.config import load_config
-from packtherm.service.demo_report import DemoRecord, summarise, write_plot
 from packtherm.service.errors import UserError
-from packtherm.service.runner import Runner
+from packtherm.service.offline.demo_report import DemoRecord, summarise, write_plot
+from packtherm.service.onboard.config import load_config
+from packtherm.service.onboard.runner import Runner
 
 LOG = "logs/bus-route-aggressive-25c.log.gz"
 DEMO_LIMIT_C = 27.0

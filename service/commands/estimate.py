@@ -18,9 +18,10 @@ from pathlib import Path
 from typing import Any
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log, write_table
+from packtherm.drivers.yaml_file import read_yaml_mapping
 from packtherm.models.cell.excursions import GridExcursions
-from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.estimation import EstimatorConfig, EstimatorConfigError
 from packtherm.models.estimation.replay import (
@@ -30,11 +31,9 @@ from packtherm.models.estimation.replay import (
     SensorSpec,
     replay_drive,
 )
-from packtherm.models.param_file import read_yaml_mapping
-
-from ..errors import UserError
-from ..notes import warn, warn_grid
-from ..plot_estimate import plot_estimate
+from packtherm.service.errors import UserError
+from packtherm.service.offline.notes import warn, warn_grid
+from packtherm.service.offline.plot_estimate import plot_estimate
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 _DIGITS = {"time_s": 3, "temp_est_sigma_k": 5, "soc_est_sigma_pct": 4, "r_scale_est": 5,

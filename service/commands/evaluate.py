@@ -24,10 +24,9 @@ from tqdm import tqdm
 from packtherm.models.forecast.evaluation import TruthStart, evaluate_drive, score
 from packtherm.models.forecast.forecaster import Forecaster
 from packtherm.models.forecast.scenarios import SCENARIOS
-
-from .. import forecast_inputs as fi
-from .. import forecast_report as fr
-from ..errors import UserError
+from packtherm.service.errors import UserError
+from packtherm.service.offline import forecast_inputs as fi
+from packtherm.service.offline import forecast_report as fr
 
 START = "the true temperature; TECM state from an open-loop TECM run re-anchored to it"
 

@@ -23,13 +23,9 @@ from typing import Any
 import numpy as np
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters, save_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_hppc_log
-from packtherm.models.cell.params import (
-    RC_NAMES,
-    CellParameters,
-    load_cell_parameters,
-    save_cell_parameters,
-)
+from packtherm.models.cell.params import RC_NAMES, CellParameters
 from packtherm.models.identification.identify import (
     OCV_METHODS,
     Identification,
@@ -39,8 +35,7 @@ from packtherm.models.identification.identify import (
 from packtherm.models.identification.ocv import SOC_LAG_25C_S, SOC_LAG_Q10
 from packtherm.models.identification.ocv_curve import DEFAULT_OCV_METHOD
 from packtherm.models.protocols.hppc_log import HppcLog
-
-from ..errors import UserError
+from packtherm.service.errors import UserError
 
 DEFAULT_BASE = "cells/lfp-20ah.yaml"
 LABELS = {

@@ -31,9 +31,9 @@ from packtherm.drivers.zenoh_session import (
 )
 from packtherm.models.cell.params import CellParameterError
 from packtherm.models.forecast import ModelFileError
-from packtherm.service.config import ConfigError, ServiceConfig, load_config
 from packtherm.service.errors import ServiceConfigError, UnavailableError, UserError
-from packtherm.service.runner import Runner
+from packtherm.service.onboard.config import ConfigError, ServiceConfig, load_config
+from packtherm.service.onboard.runner import Runner
 
 log = logging.getLogger("packtherm.service")
 OPEN_RETRIES_S = (1.0, 2.0)  # a busy port or a missing router: tried three times in 3 s

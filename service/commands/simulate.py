@@ -18,16 +18,17 @@ from tqdm import tqdm
 
 from packtherm.deploy import bundled
 from packtherm.drivers.can_log import write_can_log
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import write_drive_log
+from packtherm.drivers.vehicle_file import load_vehicle
 from packtherm.models.cell.excursions import GridExcursions
-from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.drive.driver import PROFILES
 from packtherm.models.drive.simulation import CYCLES, run_drive
-from packtherm.models.drive.vehicle import VehicleParameterError, load_vehicle
+from packtherm.models.drive.vehicle import VehicleParameterError
 from packtherm.service.errors import UserError
-from packtherm.service.notes import warn_grid
-from packtherm.service.plot_drive import plot_drive
+from packtherm.service.offline.notes import warn_grid
+from packtherm.service.offline.plot_drive import plot_drive
 
 DEFAULT_VEHICLE = "vehicles/city-bus.yaml"
 DEFAULT_CELL = "cells/lfp-20ah.yaml"

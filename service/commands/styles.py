@@ -34,11 +34,14 @@ from packtherm.models.style.features import (
     segment_features,
 )
 from packtherm.models.style.pca import PcaError, PcaResult, principal_components
-
-from ..cli import ALIASES
-from ..errors import UserError
-from ..style_report import DriveTrace, StyleSetup, write_report
-from ..style_table import FeatureTable, read_feature_table, write_feature_table
+from packtherm.service.cli import ALIASES
+from packtherm.service.errors import UserError
+from packtherm.service.offline.style_report import DriveTrace, StyleSetup, write_report
+from packtherm.service.offline.style_table import (
+    FeatureTable,
+    read_feature_table,
+    write_feature_table,
+)
 
 COMMAND = "styles"
 OLD_NAME = next(old for old, new in ALIASES.items() if new == COMMAND)  # an alias for a release

@@ -13,7 +13,7 @@ override. Training: Levenberg-Marquardt (`--algorithm lm`, MATLAB trainlm's damp
 Adam, `--restarts` seeds from `--seed`, optional closed-loop fine-tune
 (`--closed-loop-epochs`). A progress bar shows epoch, train and validation MSE and mu.
 
-Writes MODEL.npz (`packtherm.models.forecast.model_file`) and MODEL.json beside it: the
+Writes MODEL.npz (`packtherm.drivers.model_file`) and MODEL.json beside it: the
 spec, training metrics, seeds, the training data hash, and the command that rebuilds it.
 """
 
@@ -28,13 +28,12 @@ from typing import Any
 
 from tqdm import tqdm
 
+from packtherm.drivers.model_file import CARD_SCHEMA, save_model
 from packtherm.models.forecast.channels import FEATURES, PAPER_INPUTS
 from packtherm.models.forecast.dataset import block_splits, of_split
-from packtherm.models.forecast.model_file import CARD_SCHEMA, save_model
 from packtherm.models.forecast.network import FEEDBACKS, FORMS, NarxSpec
-
-from .. import forecast_inputs as fi
-from ..errors import UserError
+from packtherm.service.errors import UserError
+from packtherm.service.offline import forecast_inputs as fi
 
 CELL_INPUTS = ("current_cell_a", "current_cell_sq_a2", "power_cell_w", "current_soc_a", "soc")
 PRESETS = {

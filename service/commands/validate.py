@@ -22,14 +22,13 @@ from pathlib import Path
 import numpy as np
 
 from packtherm.deploy import bundled
+from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log
 from packtherm.models.cell.accuracy import compare, error_metrics
 from packtherm.models.cell.excursions import GridExcursions
-from packtherm.models.cell.params import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
-
-from ..errors import UserError
-from ..notes import warn_grid
+from packtherm.service.errors import UserError
+from packtherm.service.offline.notes import warn_grid
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 QUANTISED_K = (

@@ -2,14 +2,14 @@
 
 The physics cell is PyBaMM's DFN (`packtherm.models.reference`; needs the `reference`
 extra). Each subcommand is one module here; solved files are cached
-(`packtherm.service.reference_cache`).
+(`packtherm.service.offline.reference_cache`).
 """
 
 from __future__ import annotations
 
 import argparse
 
-from . import drive, hppc, ocv, sanity
+from packtherm.service.commands.reference import drive, hppc, ocv, sanity
 
 SUBCOMMANDS = (hppc, ocv, drive, sanity)
 

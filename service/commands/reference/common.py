@@ -15,7 +15,7 @@ from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
 from packtherm.service.errors import UserError
 from packtherm.service.extras import require
-from packtherm.service.reference_cache import cache_key, copy_from_cache, store_in_cache
+from packtherm.service.offline.reference_cache import cache_key, copy_from_cache, store_in_cache
 
 AMBIENT_RANGE_C = (-20.0, 60.0)
 Writer = Callable[[Path, dict[str, np.ndarray]], None]

@@ -14,9 +14,7 @@ from packtherm.drivers.csv_log import LogFormatError, read_drive_log, write_driv
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
-from packtherm.service.errors import UserError
-
-from .common import (
+from packtherm.service.commands.reference.common import (
     AMBIENT_RANGE_C,
     add_common_options,
     check_cooling,
@@ -25,6 +23,7 @@ from .common import (
     require_pybamm,
     solve_cached,
 )
+from packtherm.service.errors import UserError
 
 
 def register(rsub: argparse._SubParsersAction) -> None:

@@ -10,8 +10,7 @@ from packtherm.drivers.csv_log import write_hppc_log
 from packtherm.models.protocols.hppc_variants import DEFAULT_VARIANT, VARIANTS
 from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
-
-from .common import (
+from packtherm.service.commands.reference.common import (
     add_ambient_option,
     add_common_options,
     check_ambient,

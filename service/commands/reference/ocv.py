@@ -9,9 +9,7 @@ import math
 from packtherm.drivers.csv_log import write_hppc_log
 from packtherm.models.protocols.ocv_test import OcvTestProtocol
 from packtherm.models.reference import dfn
-from packtherm.service.errors import UserError
-
-from .common import (
+from packtherm.service.commands.reference.common import (
     add_ambient_option,
     add_common_options,
     check_ambient,
@@ -20,6 +18,7 @@ from .common import (
     require_pybamm,
     solve_cached,
 )
+from packtherm.service.errors import UserError
 
 
 def register(rsub: argparse._SubParsersAction) -> None:

@@ -9,8 +9,7 @@ import time
 from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
 from packtherm.models.reference import sanity as sn
-
-from .common import require_pybamm
+from packtherm.service.commands.reference.common import require_pybamm
 
 
 def register(rsub: argparse._SubParsersAction) -> None:

@@ -1,9 +1,10 @@
-"""Reading validated parameter and configuration files, one field at a time.
+"""Validating a parsed document (a YAML or JSON mapping) one field at a time.
 
-`read_yaml_mapping` turns a YAML file into its top-level mapping; `Fields` then reads each
-field and names any problem by the file and the field's dotted path, on one line:
+`Fields` reads each field of a mapping and names any problem by the document's origin
+(its file) and the field's dotted path, on one line:
 ``cell.yaml: grid.soc: must be strictly increasing, got [...]``. The error type is the
-caller's (each file kind has its own), so a command can tell whose input was wrong.
+caller's (each document kind has its own), so a command can tell whose input was wrong.
+Reading the file is the edge's job (`packtherm.drivers.yaml_file`).
 """
 
 from __future__ import annotations
@@ -11,37 +12,12 @@ from __future__ import annotations
 import difflib
 import math
 from collections.abc import Iterable, Mapping
-from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 
 _REQUIRED = object()
-
-
-def read_yaml_mapping(path: str | Path, error: type[Exception]) -> dict[str, Any]:
-    """The top-level mapping of a YAML file; unreadable, invalid or non-mapping -> `error`.
-
-    The message names the file (and the line of a YAML syntax error) on one line.
-    """
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as exc:
-        raise error(f"{path}: cannot read ({exc.strerror})") from None
-    except UnicodeDecodeError:
-        raise error(f"{path}: not a text file") from None
-    try:
-        doc = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        where = f" line {mark.line + 1}:" if mark is not None else ""
-        raise error(f"{path}:{where} not valid YAML") from None
-    if not isinstance(doc, dict):
-        raise error(f"{path}: expected a mapping at top level")
-    return doc
 
 
 def nearest(word: object, known: Iterable[str]) -> str:

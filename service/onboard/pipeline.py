@@ -28,9 +28,8 @@ from packtherm.models.forecast import Forecast, Forecaster, ForecastError, Input
 from packtherm.models.forecast.precool import Advice, PrecoolAdvisor
 from packtherm.models.style.tracker import StyleTracker
 from packtherm.models.units import KELVIN
-
-from .config import ServiceConfig
-from .sampler import CURRENT, Sample
+from packtherm.service.onboard.config import ServiceConfig
+from packtherm.service.onboard.sampler import CURRENT, Sample
 
 KMH_PER_MPS = 3.6
 _INDEX = {name: k for k, name in enumerate(INPUTS)}

@@ -36,23 +36,17 @@ from typing import Any
 
 from packtherm.deploy import bundled
 from packtherm.drivers.signal_map import INPUTS, CanConfig, SignalMapError, parse_can_config
+from packtherm.drivers.yaml_file import read_yaml_mapping
 from packtherm.drivers.zenoh_session import MODES, ZenohSettings
 from packtherm.models.cell.tecm import PackLayout
+from packtherm.models.document import Fields, nearest
 from packtherm.models.forecast.precool import PrecoolSettings
-from packtherm.models.param_file import Fields, nearest, read_yaml_mapping
-
-from .reference_cache import CACHE_ENV
+from packtherm.service.environment import OTHER_ENV
 
 DEFAULT_CONFIG = "config/default.yaml"
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 DEFAULT_MODEL = "models/narx-city-bus.npz"
 ENV_PREFIX = "PACKTHERM_"
-# PACKTHERM_ variables that are not configuration keys, and who reads them
-OTHER_ENV = {
-    CACHE_ENV: "the physics-reference cache",
-    "PACKTHERM_REQUIRE_VCAN_VM": "the tests: the real-SocketCAN VM test must run",
-    "PACKTHERM_VCAN_VM_CACHE": "tools/vcan-vm: where the VM's kernel is kept",
-}
 CAN_SECTIONS = ("vehicle_id", "can", "sampler", "signals")
 REQUIRED_INPUTS = ("current_a",)
 SECTIONS: dict[str, dict[str, Any]] = {  # section -> key -> default

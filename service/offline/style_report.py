@@ -24,8 +24,7 @@ from packtherm.models.style.features import (
     StyleThresholds,
 )
 from packtherm.models.style.pca import PcaResult
-
-from .style_table import FeatureTable
+from packtherm.service.offline.style_table import FeatureTable
 
 # The paper's grouping of the variables into Tables 4-7, and its decimals.
 PAPER_TABLES = (

@@ -16,7 +16,7 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-CACHE_ENV = "PACKTHERM_CACHE_DIR"
+from packtherm.service.environment import CACHE_ENV
 
 
 def cache_dir() -> Path:

@@ -18,8 +18,7 @@ from numpy.typing import NDArray
 
 from packtherm.drivers.csv_log import LogFormatError, read_csv_rows
 from packtherm.models.style.features import FEATURE_NAMES
-
-from .errors import UserError
+from packtherm.service.errors import UserError
 
 LABEL_COLUMNS = ("driver", "district")
 # Decimals written per variable: beyond the paper's (1, 2, 3) so a re-read loses nothing

@@ -36,15 +36,14 @@ import numpy as np
 
 from packtherm.drivers.can_decode import Decoder, load_dbc
 from packtherm.drivers.can_source import BusSource, LogSource
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.model_file import load_model
 from packtherm.drivers.signal_map import INPUTS, check_against_dbc
-from packtherm.models.cell.params import load_cell_parameters
-from packtherm.models.forecast import load_model
-
-from . import payloads, state_store
-from .config import ServiceConfig
-from .pipeline import Pipeline, TickResult
-from .sampler import Sample, Sampler
-from .sd_notify import Notifier
+from packtherm.service.onboard import payloads, state_store
+from packtherm.service.onboard.config import ServiceConfig
+from packtherm.service.onboard.pipeline import Pipeline, TickResult
+from packtherm.service.onboard.sampler import Sample, Sampler
+from packtherm.service.onboard.sd_notify import Notifier
 
 log = logging.getLogger("packtherm.service")
 

@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .pipeline import TickResult
+from packtherm.service.onboard.pipeline import TickResult
 
 HORIZONS_S = (60, 120)
 

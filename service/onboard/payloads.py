@@ -15,8 +15,7 @@ from typing import Any
 from packtherm.models.estimation import Estimate
 from packtherm.models.forecast import Forecast
 from packtherm.models.forecast.precool import Advice
-
-from .pipeline import TickInputs
+from packtherm.service.onboard.pipeline import TickInputs
 
 VERSION = 1
 

@@ -12,13 +12,15 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from packtherm.deploy import bundled
-from packtherm.models.cell.params import CellParameters, load_cell_parameters
+from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.drive_sets import load_manifest, read_drive
+from packtherm.drivers.model_file import load_model
+from packtherm.models.cell.params import CellParameters
 from packtherm.models.cell.tecm import PackLayout
-from packtherm.models.forecast.dataset import DatasetError, Drive, load_manifest, read_drive
-from packtherm.models.forecast.model_file import ModelFileError, load_model
+from packtherm.models.forecast.dataset import DatasetError, Drive
+from packtherm.models.forecast.model_arrays import ModelFileError
 from packtherm.models.forecast.network import NarxModel
-
-from .errors import UserError
+from packtherm.service.errors import UserError
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"
 DEFAULT_MODEL = "models/narx-city-bus.npz"
@@ -27,7 +29,7 @@ DEFAULT_MODEL = "models/narx-city-bus.npz"
 def add_drive_options(p: argparse.ArgumentParser, splits_help: str | None = None) -> None:
     """DRIVE.csv, --manifest, --pack, --cooling, --cell, and --split if `splits_help`."""
     p.add_argument(
-        "drives", nargs="*", metavar="DRIVE.csv", help="drive logs (1 Hz, DESIGN.md format)"
+        "drives", nargs="*", metavar="DRIVE.csv", help="drive logs (1 Hz, the drive-log CSV format)"
     )
     p.add_argument(
         "--manifest",

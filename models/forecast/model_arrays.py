@@ -1,19 +1,17 @@
-"""The NARX model file: a plain `.npz` of float arrays plus one JSON string, never a pickle.
+"""The NARX model as plain arrays: what the model file holds, checked on the way in.
 
 Arrays: `w1` (hidden, n_regressors), `b1` (hidden,), `w2` (hidden,), `b2` (1,),
 `in_mean`/`in_std` (n_inputs,), `fb_mean`/`fb_std`/`out_mean`/`out_std` (1,), and `meta`, a
 0-d unicode array holding JSON: the schema, the `NarxSpec` (form, target, input names,
 delays, feedback, hidden units, m c) and free metadata (training data hash, seeds,
-metrics, the command that made it). `np.load(allow_pickle=False)` reads it, so an
-untrusted file cannot run code; `load_model` checks every array's shape and finiteness
-against the spec and raises one `ModelFileError` naming the file and the problem.
+metrics, the command that made it). `model_from_arrays` checks every array's dtype, shape
+and finiteness against the spec and raises one `ModelFileError` naming the problem; the
+file itself (an `.npz` read without pickles) is `packtherm.drivers.model_file`'s.
 """
 
 from __future__ import annotations
 
 import json
-import zipfile
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -21,8 +19,6 @@ import numpy as np
 from .network import NarxModel, NarxSpec, Normalisation
 
 SCHEMA = "packtherm.narx/1"
-CARD_SCHEMA = "packtherm.narx-card/1"  # MODEL.json, which `train` writes beside MODEL.npz
-CARD_MAX_BYTES = 4 << 20
 ARRAYS = ("w1", "b1", "w2", "b2", "in_mean", "in_std", "fb_mean", "fb_std", "out_mean", "out_std")
 
 
@@ -30,8 +26,8 @@ class ModelFileError(ValueError):
     """A model file cannot be used; the message names the file and what is wrong."""
 
 
-def save_model(model: NarxModel, path: str | Path) -> None:
-    """Write `model` to `path` (.npz)."""
+def model_to_arrays(model: NarxModel) -> dict[str, np.ndarray]:
+    """The arrays of the model file (`meta` a 0-d JSON string, the rest float64)."""
     meta = {"schema": SCHEMA, "spec": model.spec.to_dict(), "metadata": model.metadata}
     n = model.norm
     arrays = {
@@ -46,50 +42,12 @@ def save_model(model: NarxModel, path: str | Path) -> None:
         "out_mean": np.array([n.out_mean]),
         "out_std": np.array([n.out_std]),
     }
-    arrays = {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items()}
-    with Path(path).open("wb") as f:
-        np.savez(f, meta=np.array(json.dumps(meta, sort_keys=True)), **arrays)  # type: ignore[arg-type]
+    out = {k: np.asarray(v, dtype=np.float64) for k, v in arrays.items()}
+    return {"meta": np.array(json.dumps(meta, sort_keys=True)), **out}
 
 
-def load_model(path: str | Path) -> NarxModel:
-    """Read and validate a model file; any problem -> `ModelFileError`."""
-    path = Path(path)
-    _refuse_card(path)
-    try:
-        with np.load(path, allow_pickle=False) as z:
-            data = {k: z[k] for k in z.files}
-    except FileNotFoundError:
-        raise ModelFileError(f"{path}: no such file") from None
-    except (zipfile.BadZipFile, EOFError, OSError, KeyError) as exc:
-        raise ModelFileError(f"{path}: not a readable .npz model file ({exc})") from None
-    except ValueError as exc:  # object arrays (pickles) and malformed array headers
-        raise ModelFileError(f"{path}: refused: {exc}") from None
-    try:
-        return _from_arrays(data)
-    except ModelFileError as exc:
-        raise ModelFileError(f"{path}: {exc}") from None
-
-
-def _refuse_card(path: Path) -> None:
-    """The model's card (`train` writes MODEL.json beside MODEL.npz) handed over as the
-    model: say so and name the file it describes."""
-    try:
-        with path.open("rb") as f:
-            head = f.read(1)
-            if head != b"{":
-                return
-            card = json.loads(head + f.read(CARD_MAX_BYTES))
-    except (OSError, ValueError):
-        return
-    if isinstance(card, dict) and card.get("schema") == CARD_SCHEMA:
-        model = path.with_name(str(card.get("file") or path.with_suffix(".npz").name))
-        raise ModelFileError(
-            f"{path}: the model's card (its metadata and how it was trained), not the model: "
-            f"the model is {model}"
-        )
-
-
-def _from_arrays(data: dict[str, np.ndarray]) -> NarxModel:
+def model_from_arrays(data: dict[str, np.ndarray]) -> NarxModel:
+    """The model the arrays describe; any problem -> `ModelFileError` naming it."""
     meta = _meta(data)
     try:
         spec = NarxSpec.from_dict(meta["spec"])
