@@ -98,13 +98,13 @@ class Pipeline:
 
     def __init__(self, config, db):
         self.samples: list = []
-        self.sampler = Sampler(config.signals, config.stale_after_s, self.samples.append)
+        self.sampler = Sampler(config.signals, config.stale_after_s)
         self.decoder = Decoder(
             db, config.signals, self.sampler.add, on_timeline_reset=self.sampler.shift
         )
 
     def run(self, frames) -> None:
-        ingest(frames, self.decoder, self.sampler)
+        self.samples += ingest(frames, self.decoder, self.sampler)
 
 
 def virtual_bus(config, db, frames: list[can.Message], filtered: bool) -> float:

@@ -32,7 +32,9 @@ from typing import Any
 import can
 import cantools
 
-from .signal_map import INPUTS, SignalMapError, SignalSpec, check_against_dbc
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
+
+from .signal_map import SignalMapError, SignalSpec, check_against_dbc
 
 REASONS = (
     "bad_timestamp",
@@ -62,8 +64,8 @@ EXTENDED = 0x8000_0000  # key bit separating 29-bit from 11-bit identifiers
 TS_LIMIT_S = 1e11  # |timestamp| beyond this (year ~5100) is garbage, not time
 MEMO_PAYLOADS = 256  # decoded payloads kept per message (cleared when full: bounded memory)
 
-# sink(input_index, timestamp_s, used_value)
-Sink = Callable[[int, float, float], None]
+# where used values go: sink(input_index, timestamp_s, used_value) (the 1 Hz sampler's add)
+ValueSink = Callable[[int, float, float], None]
 
 
 def load_dbc(path: str | Path) -> cantools.database.can.Database:
@@ -90,12 +92,16 @@ class Decoder:
         self,
         db: cantools.database.can.Database,
         signals: Mapping[str, SignalSpec],
-        sink: Sink,
-        inputs: tuple[str, ...] = INPUTS,
+        sink: ValueSink,
+        inputs: tuple[str, ...] = VEHICLE_INPUTS,
         resync_after: int = 20,
         on_timeline_reset: Callable[[float, float], None] | None = None,
+        names: tuple[str, str] = ("config", "DBC"),
     ) -> None:
-        signals = check_against_dbc(dict(signals), db)  # min/max the config left out: the DBC's
+        """`signals` are checked against `db` here, once (`check_against_dbc`: a min or max
+        the config left out is the DBC's); `names` (the config's and the DBC's) name them in
+        that check's errors."""
+        signals = check_against_dbc(dict(signals), db, *names)
         self.signals = signals
         by_name = {m.name: m for m in db.messages}
         grouped: dict[int, list[tuple[str, int, float, float, float, float]]] = {}

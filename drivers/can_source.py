@@ -53,6 +53,7 @@ class SourceError(RuntimeError):
 class CanSource(Protocol):
     def __iter__(self) -> Iterator[Frame]: ...
     def close(self) -> None: ...
+    def counters(self) -> dict[str, Any]: ...
     def __enter__(self) -> Self: ...
     def __exit__(self, *exc: object) -> None: ...
 
@@ -277,6 +278,11 @@ class BusSource(_Closable):
         """The bus is open now (it may still be retrying after going away)."""
         return self._bus is not None
 
+    def counters(self) -> dict[str, Any]:
+        """Health view: episodes the bus went away, reconnections, whether it is open."""
+        return {"bus_episodes": self.episodes, "bus_reconnects": self.reconnects,
+                "bus_connected": self.connected}  # fmt: skip
+
     def _error_frame(self, msg: can.Message) -> None:
         if msg.arbitration_id & CAN_ERR_BUSOFF and not self._busoff:
             self._busoff = True
@@ -448,6 +454,11 @@ class LogSource(_Closable):
             frame, self._first = self._first, None
             yield frame
             yield from self._pending
+
+    def counters(self) -> dict[str, Any]:
+        """Health view: entries of the log that could not be read, and the first."""
+        return {"unreadable_log_entries": self.unreadable,
+                "first_unreadable_log_entry": self.first_unreadable}  # fmt: skip
 
     def close(self) -> None:
         """Stop reading (also from another thread: the reader's file is closed under it)."""

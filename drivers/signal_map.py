@@ -32,13 +32,10 @@ from typing import Any
 
 from packtherm.drivers.yaml_file import read_yaml_mapping
 from packtherm.models.document import Fields
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 
 from .bus_options import bus_option_names
-from .csv_log import DRIVE_COLUMNS
 
-# Model inputs a CAN signal can feed: the drive-log columns that come from the bus
-# (accel_mps2 is derived from speed, time_s from the frames' timestamps).
-INPUTS = tuple(c for c in DRIVE_COLUMNS if c not in ("time_s", "accel_mps2"))
 SAMPLE_MODES = ("latest", "mean")
 CAN_KEYS = ("interface", "channel", "dbc")  # and the python-can options of the interface
 SIGNAL_KEYS = ("message", "signal", "scale", "offset", "min", "max", "sample")
@@ -76,7 +73,7 @@ class CanConfig:
     channel: str | None
     dbc_path: Path
     stale_after_s: float
-    signals: dict[str, SignalSpec]  # in INPUTS order, mapped inputs only
+    signals: dict[str, SignalSpec]  # in VEHICLE_INPUTS order, mapped inputs only
     bus_options: dict[str, Any] = field(default_factory=dict)  # passed to can.Bus
 
 
@@ -113,12 +110,16 @@ def parse_can_config(doc: Any, path: Path) -> CanConfig:
 
     signals_doc = f.section("signals")
     if not signals_doc.doc:
-        raise f.fail("signals", "maps no input (need at least one of " + ", ".join(INPUTS) + ")")
+        raise f.fail(
+            "signals", "maps no input (need at least one of " + ", ".join(VEHICLE_INPUTS) + ")"
+        )
     for name in signals_doc.doc:
-        if name not in INPUTS:
-            raise signals_doc.fail(name, f"unknown input (known: {', '.join(INPUTS)})")
+        if name not in VEHICLE_INPUTS:
+            raise signals_doc.fail(name, f"unknown input (known: {', '.join(VEHICLE_INPUTS)})")
     signals = {
-        name: _signal(name, signals_doc.section(name)) for name in INPUTS if name in signals_doc.doc
+        name: _signal(name, signals_doc.section(name))
+        for name in VEHICLE_INPUTS
+        if name in signals_doc.doc
     }
     return CanConfig(
         vehicle_id=vehicle_id,

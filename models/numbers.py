@@ -1,4 +1,5 @@
-"""Numbers as people read them: rounded to meaningful digits (JSON reports keep full precision).
+"""Numbers as people read them: rounded to meaningful digits (JSON reports keep full precision),
+and numbers as JSON holds them (`json_number`: rounded, null for NaN and infinity).
 
 `significant(20.000000036326934)` is "20", `significant(0.0523)` "0.0523",
 `significant(3.897e-3 * 1e3, 3)` "3.9". An integer part is never rounded away (1234.5 with 3
@@ -26,3 +27,9 @@ def significant(x: float, digits: int = 4) -> str:
     if "." in text:
         text = text.rstrip("0").rstrip(".")
     return "0" if text in ("-0", "") else text
+
+
+def json_number(x: float, digits: int = 4) -> float | None:
+    """`x` rounded to `digits` decimals, or None (JSON null) if it is not finite."""
+    x = float(x)
+    return round(x, digits) if math.isfinite(x) else None

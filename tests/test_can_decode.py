@@ -17,23 +17,21 @@ from hypothesis import strategies as st
 
 from packtherm.drivers.can_decode import REASONS, Decoder, load_dbc
 from packtherm.drivers.signal_map import (
-    INPUTS,
     SignalMapError,
     SignalSpec,
     check_against_dbc,
     load_can_config,
     parse_can_config,
 )
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.onboard.sampler import Sampler, ingest
 
 
 def decode_frames(config_path: Path, frames: list[can.Message]):
     config, db = load(config_path)
-    samples = []
-    sampler = Sampler(config.signals, config.stale_after_s, samples.append)
+    sampler = Sampler(config.signals, config.stale_after_s)
     decoder = Decoder(db, config.signals, sampler.add)
-    ingest(((m.timestamp, m) for m in frames), decoder, sampler)
-    return samples, decoder
+    return ingest(((m.timestamp, m) for m in frames), decoder, sampler), decoder
 
 
 def test_foreign_dbc_gives_the_same_samples_as_the_default_dbc():
@@ -64,10 +62,10 @@ def test_samples_follow_the_drive():
     drive = synthetic_drive(n_s=20, seed=3)
     config, db = load(FOREIGN_CONFIG)
     samples, _ = decode_frames(FOREIGN_CONFIG, encode_drive(config, db, drive))
-    cur = INPUTS.index("current_a")
+    cur = VEHICLE_INPUTS.index("current_a")
     for k, s in enumerate(samples[:20]):
         assert s.valid.all()
-        for i, name in enumerate(INPUTS):
+        for i, name in enumerate(VEHICLE_INPUTS):
             if config.signals[name].sample == "latest":
                 assert s.value[i] == pytest.approx(drive[name][k], abs=1e-9), (k, name)
         # current at 10 Hz: window (k-1, k] holds 9 frames of row k-1 and the one at k
@@ -98,7 +96,7 @@ def test_every_unusable_frame_is_counted_by_reason():
     coolant = tms.encode({"TempMux": 1, "CoolantInlet_K": 300, "CoolantOutlet_K": 300})
     ambient_nan = np.array([math.nan], dtype=">f8").tobytes()
     got = []
-    decoder = Decoder(db, config.signals, lambda i, t, v: got.append((INPUTS[i], t, v)))
+    decoder = Decoder(db, config.signals, lambda i, t, v: got.append((VEHICLE_INPUTS[i], t, v)))
     frames = [
         frame(bmu.frame_id, good, 10.0, ext=True),  # used
         frame(0x123, b"\x00" * 8, 10.1),  # unknown_id
@@ -201,8 +199,7 @@ frames_st = st.lists(st.tuples(any_id, payloads, timestamps, st.booleans()), max
 @given(frames=frames_st)
 def test_fuzz_frames_never_raise_and_counters_add_up(path, frames):
     config, db = load(path)
-    samples = []
-    sampler = Sampler(config.signals, config.stale_after_s, samples.append)
+    sampler = Sampler(config.signals, config.stale_after_s)
     decoder = Decoder(db, config.signals, sampler.add)
     for (arb, ext), data, ts, remote in sorted(frames, key=lambda f: f[2] if f[2] == f[2] else 0):
         is_fd = len(data) > 8
@@ -212,6 +209,7 @@ def test_fuzz_frames_never_raise_and_counters_add_up(path, frames):
         )  # fmt: skip
         decoder.feed(ts, msg)
     sampler.flush()
+    samples = sampler.take()
     c = decoder.counters()
     assert c["frames_seen"] == len(frames)
     assert c["frames_seen"] == c["frames_used"] + sum(c["rejected"].values())
@@ -219,7 +217,7 @@ def test_fuzz_frames_never_raise_and_counters_add_up(path, frames):
     times = [s.time_s for s in samples]
     assert all(b > a for a, b in itertools.pairwise(times))
     for s in samples:  # a valid value is always inside its configured range
-        for i, name in enumerate(INPUTS):
+        for i, name in enumerate(VEHICLE_INPUTS):
             if s.valid[i]:
                 spec = config.signals[name]
                 assert spec.min <= s.value[i] <= spec.max
@@ -290,7 +288,7 @@ def test_config_passes_unknown_can_keys_to_python_can_and_resolves_the_dbc():
     config = load_can_config(FOREIGN_CONFIG)
     assert config.bus_options == {"bitrate": 250000}
     assert config.dbc_path == (FOREIGN_CONFIG.parent / "foreign.dbc").resolve()
-    assert list(config.signals) == list(INPUTS)
+    assert list(config.signals) == list(VEHICLE_INPUTS)
 
 
 def test_bad_yaml_and_bad_dbc_are_one_line_errors(tmp_path):

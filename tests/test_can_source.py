@@ -75,7 +75,7 @@ def test_garbage_lines_never_raise_and_everything_is_accounted_for(tmp_path, dri
     path = tmp_path / "junk.log"
     path.write_bytes(b"\n".join(lines) + b"\n")
     config, db = load(DEFAULT_CONFIG)
-    sampler = Sampler(config.signals, config.stale_after_s, lambda s: None)
+    sampler = Sampler(config.signals, config.stale_after_s)
     decoder = Decoder(db, config.signals, sampler.add)
     with LogSource(path) as source:
         frames = list(source)
@@ -227,15 +227,14 @@ def test_virtual_bus_round_trip_equals_reading_the_log(tmp_path, drive_frames, f
     config, db = load(DEFAULT_CONFIG)
 
     def pipeline():
-        samples = []
-        sampler = Sampler(config.signals, config.stale_after_s, samples.append)
-        return samples, sampler, Decoder(db, config.signals, sampler.add)
+        sampler = Sampler(config.signals, config.stale_after_s)
+        return sampler, Decoder(db, config.signals, sampler.add)
 
-    from_file, sampler, decoder = pipeline()
+    sampler, decoder = pipeline()
     with LogSource(path) as source:
-        ingest(source, decoder, sampler)
+        from_file = ingest(source, decoder, sampler)
 
-    from_bus, sampler, bus_decoder = pipeline()
+    sampler, bus_decoder = pipeline()
     channel = f"rt-{uuid.uuid4()}"
     filters = bus_decoder.can_filters() if filtered else None
     with BusSource("virtual", channel, can_filters=filters, poll_s=0.05) as source:
@@ -249,7 +248,7 @@ def test_virtual_bus_round_trip_equals_reading_the_log(tmp_path, drive_frames, f
 
         threading.Thread(target=send).start()
         expected = len(drive_frames) if filtered else len(busy)
-        ingest(itertools.islice(source, expected), bus_decoder, sampler)
+        from_bus = ingest(itertools.islice(source, expected), bus_decoder, sampler)
         watchdog.cancel()
     assert [s.time_s for s in from_bus] == [s.time_s for s in from_file]
     for a, b in zip(from_bus, from_file, strict=True):

@@ -50,14 +50,15 @@ def test_tecm_forward_on_true_inputs_reproduces_a_tecm_drive(setup):
     assert f.horizon_s == 120 and f.compute_s > 0
 
 
-def test_tecm_forward_asks_the_state_provider(setup):
+def test_tecm_forward_reads_the_tecm_state_it_is_given(setup):
     cell, drive = setup
     start = TruthStart(drive, cell)
-    asked = []
-    fc = Forecaster("tecm-forward", cell, drive.pack, drive.cooling_w_per_k,
-                    state_provider=lambda: asked.append(1) or start.tecm_state(400))  # fmt: skip
-    fc.forecast(_history(drive, 400), drive.temp_c[400], "recent")
-    assert asked == [1]
+    fc = Forecaster("tecm-forward", cell, drive.pack, drive.cooling_w_per_k)
+    assert fc.needs_tecm_state
+    history = _history(drive, 400)
+    given = fc.forecast(history, drive.temp_c[400], "recent", tecm_state=start.tecm_state(400))
+    rested = fc.forecast(history, drive.temp_c[400], "recent")  # a rested cell at the SOC
+    assert not np.allclose(given.temps_c, rested.temps_c)  # the RC branches' state matters
 
 
 def test_baselines(setup):

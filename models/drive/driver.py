@@ -30,8 +30,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..units import KMH_PER_MPS
 from .cycles import BusRoute, Stop
-from .vehicle import KMH_PER_MPS, VehicleParameters
+from .vehicle import VehicleParameters
 
 
 @dataclass(frozen=True)

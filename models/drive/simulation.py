@@ -27,10 +27,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cell.tecm import Tecm
-from ..units import KELVIN
+from ..units import KELVIN, KMH_PER_MPS, accel_from_speed_mps2
 from .cycles import bus_route, nedc
 from .driver import DriverProfile, RoutePlanner, SpeedController, TracePlanner
-from .vehicle import KMH_PER_MPS, VehicleParameters, pack_current_a
+from .vehicle import VehicleParameters, pack_current_a
 
 SUBSTEPS = 10
 
@@ -93,7 +93,9 @@ def drive_kinematics(
         t = float(sec)  # no drift from summing 0.1
         rec["time_s"].append(t)
         rec["speed_kmh"].append(v * KMH_PER_MPS)
-        rec["accel_mps2"].append((v - rec["speed_kmh"][-2] / KMH_PER_MPS) / 1.0)
+        rec["accel_mps2"].append(
+            accel_from_speed_mps2(rec["speed_kmh"][-1], rec["speed_kmh"][-2], 1.0)
+        )
         rec["accel_pedal_pct"].append(cmd.accel_pedal_pct)
         rec["brake_pedal_pct"].append(cmd.brake_pedal_pct)
         rec["position_m"].append(s)

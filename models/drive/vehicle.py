@@ -23,10 +23,10 @@ from dataclasses import dataclass
 from typing import Any
 
 from ..document import Fields
+from ..units import KMH_PER_MPS
 
 SCHEMA = "packtherm.vehicle/1"
 AIR_CONSTANT = 21.15  # eq. 18: C_D A u^2 / 21.15 with u in km/h gives newtons
-KMH_PER_MPS = 3.6
 
 
 class VehicleParameterError(ValueError):

@@ -1,22 +1,20 @@
 """`Forecaster`: one forecaster (a NARX model or a baseline) on the live input history.
 
-    fc = Forecaster(load_model(path), cell, PackLayout(160, 5), cooling_w_per_k=1.0,
-                    state_provider=estimator.tecm_state)
+    fc = Forecaster(model, cell, PackLayout(160, 5), cooling_w_per_k=1.0)
     f = fc.forecast(history, temp_now_c=estimate.temp_c, scenario="heat-average")
     f.temps_c, f.peak_c, f.peak_in_s, f.model, f.scenario
 
 `model` is a `NarxModel` (reported as narx-temperature or narx-heat) or one of
 `BASELINES`: `tecm-forward`, `persistence`, `trend`. Every forecast starts from the
 temperature it is given (the estimator's estimate); TECM-forward also needs the TECM's
-electrical state (SOC, U_RC1, U_RC2), which it asks from `state_provider` (a callable,
-e.g. the estimator's) unless one is passed to `forecast`; without either it assumes a
-rested cell at the history's SOC.
+electrical state (SOC, U_RC1, U_RC2), which the caller passes to `forecast`
+(`needs_tecm_state` says whether to); without it it assumes a rested cell at the
+history's SOC.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -86,7 +84,6 @@ class Forecaster:
         cooling_w_per_k: float = 0.0,
         *,
         settings: ScenarioSettings | None = None,
-        state_provider: Callable[[], TecmState | None] | None = None,
         trend_window_s: int = 60,
         label: str | None = None,
     ) -> None:
@@ -97,7 +94,6 @@ class Forecaster:
         self.pack = pack
         self.cooling_w_per_k = float(cooling_w_per_k)
         self.settings = settings or ScenarioSettings()
-        self.state_provider = state_provider
         self.trend_window_s = trend_window_s
         self.label = label
         self.ctx = FeatureContext(pack, self.cooling_w_per_k)
@@ -109,6 +105,11 @@ class Forecaster:
             isinstance(model, NarxModel) and model.spec.form == "heat"
         )
         self._replays = not heat_only
+
+    @property
+    def needs_tecm_state(self) -> bool:
+        """A forecast reads the TECM's electrical state now (TECM-forward)."""
+        return self.model == "tecm-forward"
 
     @property
     def name(self) -> str:
@@ -142,7 +143,7 @@ class Forecaster:
 
         `style` is the live style tracker's snapshot (aggressive scenario), `oracle` the
         true future raw block (H, len(CHANNELS)) for evaluation, `tecm_state` the TECM
-        state now (TECM-forward; else `state_provider` is asked).
+        state now (TECM-forward; `needs_tecm_state`).
         """
         t0 = time.perf_counter()
         if len(history) == 0:
@@ -270,8 +271,6 @@ class Forecaster:
             heat = tf.window_heat_w(raw[-w:], temps[-w:], sc.heat_mask)
             return tf.hold_heat(temp_now_c, heat, float(raw[-1, I_AMBIENT]), h)
         state = tecm_state
-        if state is None and self.state_provider is not None:
-            state = self.state_provider()
         if state is None:
             state = TecmState(float(raw[-1, I_SOC]), 0.0, 0.0, temp_now_c + KELVIN)
         state = state._replace(temp_k=temp_now_c + KELVIN)

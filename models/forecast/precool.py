@@ -158,6 +158,10 @@ class PrecoolAdvisor:
         asked = max(power, s.min_power_w) if want else 0.0
         return Advice(want, changed, s.limit_c, peak, peak_in, crossing, asked, power, reason)
 
+    def counters(self) -> dict[str, int]:
+        """Health view: how often the recommendation switched."""
+        return {"precool_switches": self.switches}
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "recommend": self.recommend,

@@ -28,14 +28,12 @@ from packtherm.drivers.csv_log import DRIVE_COLUMNS, write_drive_log
 from packtherm.drivers.signal_map import (
     CanConfig,
     SignalMapError,
-    check_against_dbc,
     load_can_config,
 )
 from packtherm.models.numbers import significant
+from packtherm.models.units import accel_from_speed_mps2
 from packtherm.service.errors import UserError
 from packtherm.service.onboard.sampler import Sample, Sampler, ingest
-
-KMH_PER_MPS = 3.6
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -83,11 +81,10 @@ def _run(args: argparse.Namespace) -> int:
             raise UserError(f"--{flag.replace('_', '-')} must be > 0, got {value!r}")
     config = load_can_config(args.config)
     db = load_dbc(config.dbc_path)
+    sampler = Sampler(config.signals, config.stale_after_s)
     # min/max the config leaves out come from the DBC (the summary says which)
-    signals = check_against_dbc(config.signals, db, str(args.config), config.dbc_path.name)
-    samples: list[Sample] = []
-    sampler = Sampler(signals, config.stale_after_s, samples.append)
-    decoder = Decoder(db, signals, sampler.add, on_timeline_reset=sampler.shift)
+    decoder = Decoder(db, config.signals, sampler.add, on_timeline_reset=sampler.shift,
+                      names=(str(args.config), config.dbc_path.name))  # fmt: skip
     source = _open_source(args, config, decoder)
     timer = None
     if args.seconds is not None and isinstance(source, BusSource):
@@ -96,9 +93,10 @@ def _run(args: argparse.Namespace) -> int:
         timer.start()
     try:
         with source:
-            ingest(source, decoder, sampler)
+            samples = ingest(source, decoder, sampler)
     except KeyboardInterrupt:
         sampler.flush()
+        samples = sampler.take()
     finally:
         if timer is not None:
             timer.cancel()
@@ -139,10 +137,10 @@ def samples_table(samples: list[Sample], inputs: tuple[str, ...]) -> dict[str, n
     values = np.array([s.value for s in samples])
     for i, name in enumerate(inputs):
         table[name] = values[:, i]
-    # as the drive log defines it: (v_k - v_(k-1)) / dt, 0 at the first row
-    v = table["speed_kmh"] / KMH_PER_MPS
+    # as the drive log defines it: the backward difference, 0 at the first row
+    v, t = table["speed_kmh"], table["time_s"]
     table["accel_mps2"][0] = 0.0 if np.isfinite(v[0]) else np.nan
-    table["accel_mps2"][1:] = np.diff(v) / np.diff(table["time_s"])
+    table["accel_mps2"][1:] = accel_from_speed_mps2(v[1:], v[:-1], np.diff(t))
     return table
 
 
@@ -156,16 +154,11 @@ def counters(
     }
     report["samples"] = len(samples)
     report["start_unix_s"] = samples[0].time_s if samples else None
-    report["stale_periods"] = dict(sampler.stale_periods)
+    report["stale_periods"] = sampler.counters()
     report["valid_samples"] = {
         name: int(sum(bool(s.valid[i]) for s in samples)) for i, name in enumerate(sampler.inputs)
     }
-    if isinstance(source, LogSource):
-        report["unreadable_log_entries"] = source.unreadable
-        report["first_unreadable_log_entry"] = source.first_unreadable
-    if isinstance(source, BusSource):
-        report["bus_episodes"] = source.episodes
-        report["bus_reconnects"] = source.reconnects
+    report.update(source.counters())
     return report
 
 

@@ -35,12 +35,13 @@ from pathlib import Path
 from typing import Any
 
 from packtherm.deploy import bundled
-from packtherm.drivers.signal_map import INPUTS, CanConfig, SignalMapError, parse_can_config
+from packtherm.drivers.signal_map import CanConfig, SignalMapError, parse_can_config
 from packtherm.drivers.yaml_file import read_yaml_mapping
 from packtherm.drivers.zenoh_session import MODES, ZenohSettings
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.document import Fields, nearest
 from packtherm.models.forecast.precool import PrecoolSettings
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.environment import OTHER_ENV
 
 DEFAULT_CONFIG = "config/default.yaml"
@@ -105,7 +106,7 @@ class ServiceConfig:
     def missing_inputs(self) -> dict[str, str]:
         """Inputs the signal map does not feed, and what the service does instead."""
         out = {}
-        for name in INPUTS:
+        for name in VEHICLE_INPUTS:
             if name in self.can.signals:
                 continue
             if name in self.input_constants:
@@ -215,7 +216,7 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
     model_path = _file(f, "model", path, DEFAULT_MODEL)
     estimator = _estimator(sections["sensor"], sections["estimator"])
     inputs = sections["inputs"]
-    inputs.reject_unknown(INPUTS)
+    inputs.reject_unknown(VEHICLE_INPUTS)
     constants = {k: inputs.number(k) for k in inputs.doc}
     fc = sections["forecast"]
     scenarios = _string_list(fc, "scenarios", ["heat-average", "recent"])

@@ -8,13 +8,13 @@ null.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import Any
 
 from packtherm.models.estimation import Estimate
 from packtherm.models.forecast import Forecast
 from packtherm.models.forecast.precool import Advice
+from packtherm.models.numbers import json_number
 from packtherm.service.onboard.pipeline import TickInputs
 
 VERSION = 1
@@ -22,11 +22,6 @@ VERSION = 1
 
 def schema_of(kind: str) -> str:
     return f"packtherm.{kind}/{VERSION}"
-
-
-def _num(x: float, digits: int = 4) -> float | None:
-    x = float(x)
-    return round(x, digits) if math.isfinite(x) else None
 
 
 def _head(kind: str, vehicle_id: str, now_unix_s: float, tick: int) -> dict[str, Any]:
@@ -44,18 +39,18 @@ def estimate_payload(
     return {
         **_head("estimate", vehicle_id, now_unix_s, tick),
         "initialised": est.initialised,
-        "temp_c": _num(est.temp_c),
-        "temp_sigma_k": _num(est.temp_sigma_k, 5),
-        "soc_pct": _num(100.0 * est.soc, 3),
-        "soc_sigma_pct": _num(100.0 * est.soc_sigma, 3),
-        "r_scale": _num(est.r_scale, 5),
-        "cooling_scale": _num(est.cooling_scale, 5),
-        "temp_sensor_c": _num(x.temp_c, 3),
-        "current_a": _num(x.current_a, 2),
-        "voltage_v": _num(x.voltage_v, 2),
-        "ambient_c": _num(x.ambient_c, 3),
-        "innovations": {k: _num(v, 6) for k, v in est.innovations.items()},
-        "input_ages_s": {k: _num(v, 1) for k, v in est.ages_s.items()},
+        "temp_c": json_number(est.temp_c),
+        "temp_sigma_k": json_number(est.temp_sigma_k, 5),
+        "soc_pct": json_number(100.0 * est.soc, 3),
+        "soc_sigma_pct": json_number(100.0 * est.soc_sigma, 3),
+        "r_scale": json_number(est.r_scale, 5),
+        "cooling_scale": json_number(est.cooling_scale, 5),
+        "temp_sensor_c": json_number(x.temp_c, 3),
+        "current_a": json_number(x.current_a, 2),
+        "voltage_v": json_number(x.voltage_v, 2),
+        "ambient_c": json_number(x.ambient_c, 3),
+        "innovations": {k: json_number(v, 6) for k, v in est.innovations.items()},
+        "input_ages_s": {k: json_number(v, 1) for k, v in est.ages_s.items()},
         "resets": est.resets,
     }
 
@@ -81,7 +76,7 @@ def forecast_payload(
     horizon = max((f.horizon_s for f in forecasts.values()), default=0)
     return {
         **_head("forecast", vehicle_id, now_unix_s, tick),
-        "temp_now_c": _num(temp_now_c),
+        "temp_now_c": json_number(temp_now_c),
         "step_s": 1,
         "horizon_s": horizon,
         "scenarios": items,

@@ -19,20 +19,20 @@ from typing import Any
 
 import numpy as np
 
-from packtherm.drivers.signal_map import INPUTS
 from packtherm.models.cell.excursions import GridExcursions
 from packtherm.models.cell.params import CellParameters
 from packtherm.models.cell.tecm import Tecm, TecmState
 from packtherm.models.estimation import Estimate, Estimator, EstimatorConfig
 from packtherm.models.forecast import Forecast, Forecaster, ForecastError, InputHistory, NarxModel
 from packtherm.models.forecast.precool import Advice, PrecoolAdvisor
+from packtherm.models.numbers import json_number
 from packtherm.models.style.tracker import StyleTracker
-from packtherm.models.units import KELVIN
+from packtherm.models.units import KELVIN, accel_from_speed_mps2
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.sampler import CURRENT, Sample
 
-KMH_PER_MPS = 3.6
-_INDEX = {name: k for k, name in enumerate(INPUTS)}
+_INDEX = {name: k for k, name in enumerate(VEHICLE_INPUTS)}
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class PipelineCounters:
     ticks: int = 0
     stale_ticks: int = 0  # ticks with no valid input at all
     forecast_errors: int = 0
-    inputs_stale: dict[str, int] = field(default_factory=lambda: dict.fromkeys(INPUTS, 0))
+    inputs_stale: dict[str, int] = field(default_factory=lambda: dict.fromkeys(VEHICLE_INPUTS, 0))
 
 
 class Pipeline:
@@ -75,9 +75,7 @@ class Pipeline:
         self.config = config
         self.tecm = Tecm(cell, config.pack, config.cooling_w_per_k)
         self.estimator = Estimator(self.tecm, EstimatorConfig.from_dict(config.estimator))
-        self.forecaster = Forecaster(
-            model, cell, config.pack, config.cooling_w_per_k, state_provider=self._tecm_state
-        )
+        self.forecaster = Forecaster(model, cell, config.pack, config.cooling_w_per_k)
         self.history = InputHistory(capacity=self.forecaster.history_needed(config.horizon_s) + 60)
         self.tracker = StyleTracker()
         pack_mass = config.pack.cells * cell.thermal_mass_j_per_k
@@ -101,7 +99,7 @@ class Pipeline:
                     v[k] = self._constants[name]
         speed = v[_INDEX["speed_kmh"]]
         prev, self._prev_speed_kmh = self._prev_speed_kmh, speed
-        accel = (speed - prev) / KMH_PER_MPS / dt_s if dt_s > 0 else math.nan
+        accel = accel_from_speed_mps2(speed, prev, dt_s) if dt_s > 0 else math.nan
         rms = sample.current_rms_a if v[_INDEX[CURRENT]] == v[_INDEX[CURRENT]] else math.nan
         return TickInputs(
             speed_kmh=speed,
@@ -139,11 +137,13 @@ class Pipeline:
         advice = None
         if forecast and est.initialised:
             style = self.tracker.snapshot()
+            state = self._tecm_state(x.current_a) if self.forecaster.needs_tecm_state else None
             for scenario in self.config.scenarios:
                 try:
                     forecasts[scenario] = self.forecaster.forecast(
-                        self.history, est.temp_c, scenario, self.config.horizon_s, style=style
-                    )
+                        self.history, est.temp_c, scenario, self.config.horizon_s,
+                        style=style, tecm_state=state,
+                    )  # fmt: skip
                 except ForecastError:
                     self.counters.forecast_errors += 1
             main = forecasts.get(self.config.advice_scenario)
@@ -151,12 +151,33 @@ class Pipeline:
                 advice = self.advisor.update(main.temps_c, float(self._tick), main.start_temp_c)
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 
-    def _tecm_state(self) -> TecmState | None:
+    def _tecm_state(self, pack_current_a: float) -> TecmState:
+        """The estimator's TECM state now, for a forecaster that steps the TECM forward."""
         est = self.estimator.estimate
-        if not est.initialised:
-            return None
-        current = self.history.latest()[0] / self.config.pack.parallel
+        current = (
+            pack_current_a / self.config.pack.parallel if pack_current_a == pack_current_a else 0.0
+        )
         return TecmState(est.soc, est.u_rc1_v, est.u_rc2_v, est.temp_c + KELVIN, float(current))
+
+    # ------------------------------------------------------------------ health
+
+    def health(self) -> dict[str, Any]:
+        """The pipeline's part of the health payload: stale inputs per tick, the estimator,
+        forecast errors, pre-cool switches, excursions beyond the cell's grid."""
+        est = self.estimator.estimate
+        return {
+            "stale_ticks": dict(self.counters.inputs_stale),
+            "estimator": {
+                "initialised": est.initialised,
+                "resets": est.resets,
+                "r_scale": json_number(est.r_scale, 5),
+                "cooling_scale": json_number(est.cooling_scale, 5),
+                "counters": dict(self.estimator.counters),
+            },
+            "forecast_errors": self.counters.forecast_errors,
+            **self.advisor.counters(),
+            "grid_excursions": self.excursions.to_dict(),
+        }
 
     # ------------------------------------------------------------------ persistence
 

@@ -1,15 +1,16 @@
 """The onboard service's loop: CAN in, one pipeline tick per second, payloads out.
 
-Two clocks:
+One control flow per tick, on either clock: the loop takes the samples the 1 Hz sampler
+has closed (`Sampler.take`) and ticks the pipeline on them (`_process`).
 
-- a live bus: a reader thread decodes frames into the 1 Hz sampler; the main thread
-  ticks on the monotonic clock (no drift: tick k is due at start + k s), closes the
-  sampler's window up to the frames' clock minus a small latency margin, and runs the
-  pipeline. A silent bus still ticks (every input stale: the estimator predicts).
+- a live bus: a reader thread decodes frames into the sampler; the loop ticks on the
+  monotonic clock (no drift: tick k is due at start + k s), closes the sampler's windows
+  up to the frames' clock minus a small latency margin and takes them. A silent bus
+  still ticks (every input stale: the estimator predicts).
 - the frames' own clock: a log (`--log FILE --speed X`, replayed X times faster than it
   was recorded, 0 as fast as possible) or a bus that carries a replay with its recorded
-  timestamps (the demo); each sampler window is a tick, and the run ends with the frames
-  (the end of the log, or a replay that went quiet).
+  timestamps (the demo); the loop reads the frames itself, each window they close is a
+  tick, and the run ends with the frames (the end of the log, or a replay gone quiet).
 
 A gap of seconds without any sample (a silent bus in a log) is ticked through second by
 second without forecasts, so the estimator's state and the input history stay on the
@@ -38,7 +39,7 @@ from packtherm.drivers.can_decode import Decoder, load_dbc
 from packtherm.drivers.can_source import BusSource, LogSource
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.model_file import load_model
-from packtherm.drivers.signal_map import INPUTS, check_against_dbc
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.onboard import payloads, state_store
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.pipeline import Pipeline, TickResult
@@ -52,7 +53,7 @@ MAX_TICKED_GAP_S = 600  # a longer gap is one tick of its length, not one per se
 STATE_FILE = "state.json"
 
 
-class Sink(Protocol):
+class PayloadSink(Protocol):
     """Where payloads go (the Zenoh publisher, or a list in tests)."""
 
     def put(self, kind: str, payload: dict[str, Any]) -> bool: ...
@@ -77,7 +78,7 @@ class Runner:
     def __init__(
         self,
         config: ServiceConfig,
-        sink: Sink,
+        sink: PayloadSink,
         *,
         log_path: str | Path | None = None,
         speed: float = 1.0,
@@ -110,14 +111,15 @@ class Runner:
         cell = load_cell_parameters(config.cell_path)
         self.pipeline = Pipeline(config, cell, load_model(config.model_path))
         self.db = load_dbc(config.can.dbc_path)
-        check_against_dbc(config.can.signals, self.db, config.source, config.can.dbc_path.name)
-        self._samples: list[Sample] = []
-        self.sampler = Sampler(config.can.signals, config.can.stale_after_s, self._on_sample)
+        self.sampler = Sampler(config.can.signals, config.can.stale_after_s)
         self.decoder = Decoder(
-            self.db, config.can.signals, self.sampler.add, on_timeline_reset=self.sampler.shift
+            self.db,
+            config.can.signals,
+            self.sampler.add,
+            on_timeline_reset=self.sampler.shift,
+            names=(config.source, config.can.dbc_path.name),
         )
-        self._lock = threading.Lock()
-        self._tick_on_sample = False
+        self._lock = threading.Lock()  # live: the reader thread feeds, the loop takes
         self._last_k: int | None = None
         self._valid: dict[str, bool] = {}  # the latest sample's valid flags
 
@@ -172,25 +174,28 @@ class Runner:
     # ------------------------------------------------------------------ log time
 
     def _run_frames(self) -> None:
+        """Each window the frames close is a tick, run here as the frames are read."""
         if self.frame_source is not None:
             self._source = self.frame_source
         else:
             self._source = LogSource(self.log_path, speed=None if self.speed == 0 else self.speed)
-        self._tick_on_sample = True  # each closed window is a tick, inside the decoder's loop
+        feed, take = self.decoder.feed, self.sampler.take
         with self._source as source:
-            self.decoder.run(source)  # ends with the frames, or when stop() closes the source
-            if not self._stop.is_set():
-                self.sampler.flush()
-
-    def _on_sample(self, sample: Sample) -> None:
-        if self._tick_on_sample:
-            self._process([sample])
-        else:
-            self._samples.append(sample)
+            for ts, msg in source:
+                feed(ts, msg)
+                samples = take()
+                if samples:
+                    self._process(samples)
+                if self._stop.is_set():
+                    return
+            self.sampler.flush()
+            self._process(take())
 
     # ------------------------------------------------------------------ live bus
 
     def _run_live(self) -> None:
+        """A reader thread feeds the decoder; the loop ticks on the monotonic clock and
+        takes the windows closed up to then."""
         can = self.config.can
         kwargs: dict[str, Any] = dict(can.bus_options)
         if self.bus_factory is not None:
@@ -216,10 +221,8 @@ class Runner:
                 with self._lock:
                     if self.decoder.frames_seen:  # windows start at the first frame
                         self.sampler.advance(time.time() - LATENCY_MARGIN_S)
-                    samples = self._drain()
-                if not samples:
-                    samples = [self._stale_sample()]
-                self._process(samples)
+                    samples = self.sampler.take()
+                self._process(samples or [self._stale_sample()])
         reader.join(timeout=1.0)
 
     def _read_bus(self) -> None:
@@ -233,11 +236,6 @@ class Runner:
     def _stale_sample(self) -> Sample:
         """A tick with no valid input (nothing came from the bus this second)."""
         return self._stale_at(-1)
-
-    def _drain(self) -> list[Sample]:
-        out = list(self._samples)
-        self._samples.clear()
-        return out
 
     # ------------------------------------------------------------------ ticks
 
@@ -260,7 +258,7 @@ class Runner:
                 ticks.append((s, 1.0))
             if s.elapsed_s >= 0:  # a synthesised stale tick is not on the frames' grid
                 self._last_k = s.elapsed_s
-            self._valid = dict(zip(INPUTS, s.valid.tolist(), strict=True))
+            self._valid = dict(zip(VEHICLE_INPUTS, s.valid.tolist(), strict=True))
         for n, (s, dt) in enumerate(ticks):
             last = n == len(ticks) - 1
             t0 = time.perf_counter()
@@ -278,7 +276,7 @@ class Runner:
         self._save()
 
     def _stale_at(self, k: int) -> Sample:
-        n = len(INPUTS)
+        n = len(VEHICLE_INPUTS)
         return Sample(
             math.nan, k, np.full(n, math.nan), np.full(n, math.inf), np.zeros(n, bool), math.nan
         )
@@ -341,16 +339,11 @@ class Runner:
     # ------------------------------------------------------------------ health
 
     def health(self) -> dict[str, Any]:
-        """Counters for the health payload (what was rejected, what is stale, and why)."""
-        p = self.pipeline
-        est = p.estimator.estimate
-        source: dict[str, Any] = {}
-        if isinstance(self._source, BusSource):
-            source = {"bus_episodes": self._source.episodes, "bus_reconnects": self._source.reconnects,
-                      "bus_connected": self._source.connected}  # fmt: skip
-        elif isinstance(self._source, LogSource):
-            source = {"unreadable_log_entries": self._source.unreadable}
-        stale_now = [n for n in INPUTS if n in self.config.can.signals and not self._valid.get(n)]
+        """The health payload's body: each part's own counters, and the loop's."""
+        stale_now = [
+            n for n in VEHICLE_INPUTS if n in self.config.can.signals and not self._valid.get(n)
+        ]
+        source = self._source.counters() if self._source is not None else {}
         return {
             "uptime_s": round(time.monotonic() - self._started, 1),
             "ticks": self.stats.ticks,
@@ -358,19 +351,9 @@ class Runner:
             "gap_ticks": self.stats.gap_ticks,
             "can": {**self.decoder.counters(), **source},
             "stale_inputs": stale_now,
-            "stale_periods": dict(self.sampler.stale_periods),
-            "stale_ticks": dict(p.counters.inputs_stale),
+            "stale_periods": self.sampler.counters(),
             "missing_inputs": self.config.missing_inputs(),
-            "estimator": {
-                "initialised": est.initialised,
-                "resets": est.resets,
-                "r_scale": payloads._num(est.r_scale, 5),
-                "cooling_scale": payloads._num(est.cooling_scale, 5),
-                "counters": dict(p.estimator.counters),
-            },
-            "forecast_errors": p.counters.forecast_errors,
-            "precool_switches": p.advisor.switches,
-            "grid_excursions": p.excursions.to_dict(),
+            **self.pipeline.health(),
             "published": dict(self.stats.published),
             "state": {
                 "resumed": self.stats.resumed,

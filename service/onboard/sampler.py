@@ -16,13 +16,15 @@ gap in a log (or a garbage timestamp far ahead) cannot flood the output. When th
 frames' clock steps back (the decoder's timeline reset), `shift` moves the windows with
 it; `Sample.elapsed_s` counts on without a jump.
 
-Not thread-safe: feed values and advance time from one thread.
+Closed samples are kept until `take()` hands them back, so whoever runs the loop ticks on
+them in its own control flow (live and in replay alike). Not thread-safe: feed values,
+advance time and take samples from one thread (or under one lock).
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 
 import can
@@ -30,7 +32,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from packtherm.drivers.can_decode import Decoder
-from packtherm.drivers.signal_map import INPUTS, SignalSpec
+from packtherm.drivers.signal_map import SignalSpec
+from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 
 PHASE_S = 0.025
 CURRENT = "current_a"
@@ -55,14 +58,13 @@ class Sampler:
         self,
         signals: Mapping[str, SignalSpec],
         stale_after_s: float,
-        on_sample: Callable[[Sample], None],
-        inputs: tuple[str, ...] = INPUTS,
+        inputs: tuple[str, ...] = VEHICLE_INPUTS,
         phase_s: float = PHASE_S,
         origin: float | None = None,
     ) -> None:
         self.inputs = inputs
         self.stale_after_s = float(stale_after_s)
-        self._on_sample = on_sample
+        self._closed: list[Sample] = []
         self._phase = float(phase_s)
         n = len(inputs)
         self._mean = [
@@ -79,6 +81,15 @@ class Sampler:
         self._origin = origin
         self._k = 0
         self._end = -math.inf if origin is None else origin + self._phase
+
+    def take(self) -> list[Sample]:
+        """The samples closed since the last call, oldest first."""
+        closed, self._closed = self._closed, []
+        return closed
+
+    def counters(self) -> dict[str, int]:
+        """Health view: how often each input went stale."""
+        return dict(self.stale_periods)
 
     def add(self, index: int, ts: float, value: float) -> None:
         """One used value (the decoder's sink). Timestamps must not go backwards."""
@@ -139,11 +150,14 @@ class Sampler:
             value.append(held[i] if ok else math.nan)
         rms = self._rms if self._current >= 0 and was_valid[self._current] else math.nan
         arrays = np.array(value), np.array(age), np.array(was_valid)
-        self._on_sample(Sample(self._origin + self._k, self._k, *arrays, rms))
+        self._closed.append(Sample(self._origin + self._k, self._k, *arrays, rms))
         return any(was_valid)
 
 
-def ingest(frames: Iterable[tuple[float, can.Message]], decoder: Decoder, sampler: Sampler) -> None:
-    """Run frames through decoder and sampler, then close the last window."""
+def ingest(
+    frames: Iterable[tuple[float, can.Message]], decoder: Decoder, sampler: Sampler
+) -> list[Sample]:
+    """Run a whole log through decoder and sampler: its samples, the last window closed."""
     decoder.run(frames)
     sampler.flush()
+    return sampler.take()
