@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import read_drive_log
 from packtherm.models.cell.tecm import PackLayout, Tecm, TecmState
@@ -54,7 +54,7 @@ from packtherm.models.estimation.perturb import perturb_cell
 from packtherm.models.estimation.replay import BmsSpec, Perturbation, SensorSpec, replay_drive
 
 ROOT = Path(__file__).resolve().parents[1]
-CELL = bundled("cells/lfp-20ah.yaml")
+CELL = bundled(DEFAULT_CELL)
 BMS = BmsSpec(error_sigma_pct=0.5, error_tau_s=600.0, resolution_pct=0.5)
 REAL_NOISE_K, REAL_OFFSET_K, REAL_LAG_S, REAL_DROPOUT_S, LEARN_OFFSET_K = 0.1, 0.3, 20.0, 60.0, 0.5
 SOC_START_ERROR_PCT = 10.0

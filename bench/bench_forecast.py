@@ -35,7 +35,7 @@ from typing import Any
 
 import numpy as np
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, DEFAULT_MODEL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.drive_sets import load_manifest
 from packtherm.drivers.model_file import load_model
@@ -124,7 +124,7 @@ def main() -> int:
     ap.add_argument(
         "--manifest", type=Path, default=ROOT / "out" / "reference-drives" / "manifest.json"
     )
-    ap.add_argument("--model", type=Path, default=ROOT / "deploy" / "models" / "narx-city-bus.npz")
+    ap.add_argument("--model", type=Path, default=bundled(DEFAULT_MODEL))
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "forecast.json")
     ap.add_argument("--update-card", action="store_true")
     args = ap.parse_args()
@@ -134,7 +134,7 @@ def main() -> int:
             file=sys.stderr,
         )
         return 2
-    cell = load_cell_parameters(bundled("cells/lfp-20ah.yaml"))
+    cell = load_cell_parameters(bundled(DEFAULT_CELL))
     shipped = load_model(args.model)
     drives = load_manifest(args.manifest)
     train, val, test = (of_split(drives, s) for s in ("train", "val", "test"))

@@ -40,7 +40,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from service_helpers import BUNDLED_LOG, free_port, start_subscriber  # noqa: E402
 
-from packtherm.deploy import bundled  # noqa: E402
+from packtherm.deploy import DEFAULT_CELL, bundled  # noqa: E402
 from packtherm.drivers.cell_file import load_cell_parameters  # noqa: E402
 from packtherm.drivers.zenoh_publisher import ZenohPublisher  # noqa: E402
 from packtherm.drivers.zenoh_session import ZenohSettings  # noqa: E402
@@ -58,7 +58,7 @@ print(proc.returncode, usage.ru_maxrss, proc.stderr.strip().splitlines()[-1] if 
 
 
 def tecm_step_us(n: int = 3000) -> float:
-    tecm = Tecm(load_cell_parameters(bundled("cells/lfp-20ah.yaml")), PackLayout(160, 20))
+    tecm = Tecm(load_cell_parameters(bundled(DEFAULT_CELL)), PackLayout(160, 20))
     state = tecm.rest_state(0.6, 25.0)
     times = []
     for k in range(n):

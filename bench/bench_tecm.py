@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.units import KELVIN
@@ -62,7 +62,7 @@ def main() -> int:
     ap.add_argument("--out", default=str(HERE / "results" / "tecm.json"))
     args = ap.parse_args()
 
-    cell = load_cell_parameters(bundled("cells/lfp-20ah.yaml"))
+    cell = load_cell_parameters(bundled(DEFAULT_CELL))
     model = Tecm(cell, PackLayout(1, 1), cooling_w_per_k=0.3)
     from cell_factory import dynamic_profile
 

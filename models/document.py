@@ -29,10 +29,20 @@ def nearest(word: object, known: Iterable[str]) -> str:
 class Fields:
     """A mapping read field by field; errors name `origin` and the field's dotted path."""
 
-    def __init__(self, doc: Any, error: type[Exception], origin: str, path: str = "") -> None:
+    def __init__(
+        self,
+        doc: Any,
+        error: type[Exception],
+        origin: str,
+        path: str = "",
+        defaults: Mapping[str, Any] | None = None,
+    ) -> None:
+        """`defaults` are the values of keys the document leaves out (where a read names
+        no default of its own), so a document kind states its defaults once."""
         self.error = error
         self.origin = origin
         self.path = path
+        self.defaults = dict(defaults or {})
         if not isinstance(doc, Mapping):
             where = path or "top level"
             raise error(f"{origin}: {where}: must be a mapping, got {doc!r}")
@@ -54,12 +64,16 @@ class Fields:
         if key in self.doc:
             return self.doc[key]
         if default is _REQUIRED:
+            if key in self.defaults:
+                return self.defaults[key]
             raise self.fail(key, "missing")
         return default
 
-    def section(self, key: str, default: Any = _REQUIRED) -> Fields:
-        """A nested mapping, read the same way."""
-        return Fields(self.raw(key, default), self.error, self.origin, self.where(key))
+    def section(
+        self, key: str, default: Any = _REQUIRED, defaults: Mapping[str, Any] | None = None
+    ) -> Fields:
+        """A nested mapping, read the same way (with its own `defaults`)."""
+        return Fields(self.raw(key, default), self.error, self.origin, self.where(key), defaults)
 
     def reject_unknown(self, known: Iterable[str]) -> None:
         """An error for the first key that is not in `known`, listing the known ones and

@@ -83,9 +83,8 @@ def test_affine_path_is_the_sequential_loop(windows):
                 w.ambient_future_c[i],
                 cooling,
             )
-            np.testing.assert_allclose(
-                cl._run_one_affine(*args), cl._run_one_loop(*args), atol=1e-11
-            )
+            batch_of_one = cl.run_batch(model, *(a[None] for a in args[1:5]), cooling)[0]
+            np.testing.assert_allclose(cl._run_one_affine(*args), batch_of_one, atol=1e-11)
 
 
 def test_thermal_step_inverts():

@@ -12,7 +12,7 @@ from packtherm.models.cell.params import CellParameters
 from packtherm.models.identification.identify import IdentificationError, identify_cell
 from packtherm.models.identification.ocv import sweep_ocv
 from packtherm.models.protocols.hppc_log import HppcLog
-from packtherm.models.protocols.ocv_test import OcvTestProtocol
+from packtherm.models.protocols.low_rate_ocv import OcvTestProtocol
 from packtherm.models.protocols.synth import synthesize_hppc, synthesize_log
 from packtherm.service.cli import main
 

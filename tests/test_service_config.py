@@ -34,7 +34,8 @@ def test_the_bundled_config_and_its_defaults():
     assert c.precool.limit_c == 35.0 and c.horizon_s == 120
     assert c.cell_path.name == "lfp-20ah.yaml" and c.model_path.name == "narx-city-bus.npz"
     assert c.estimator["sensor_step_k"] == 0.5  # the bundled DBC's temperature resolution
-    assert c.zenoh.mode == "peer" and c.zenoh.listen == ("tcp/127.0.0.1:7447",)
+    assert c.zenoh.mode == "peer" and c.zenoh.listen is None
+    assert c.zenoh.default_listen == ("tcp/127.0.0.1:7447",)
     assert c.missing_inputs() == {}
 
 
@@ -109,3 +110,24 @@ def test_inputs_the_bus_lacks_are_said_at_start_with_what_is_done_instead(tmp_pa
     )  # fmt: skip
     assert proc.returncode == 0, proc.stderr
     assert "input ambient_c not on the bus: constant 25" in proc.stderr
+
+
+def test_the_bundled_file_states_the_defaults_the_code_has(tmp_path):
+    """deploy/config/default.yaml documents every key at its default: the same config as
+    one that leaves every section out (the defaults are stated once, in SECTIONS)."""
+    from dataclasses import replace
+
+    from packtherm.deploy import DEFAULT_CONFIG, bundled
+    from packtherm.service.onboard.config import CAN_SECTIONS, SECTIONS
+
+    full = yaml.safe_load(bundled(DEFAULT_CONFIG).read_text())
+    for section, defaults in SECTIONS.items():  # every key of every section is written out
+        if defaults:
+            assert set(full[section]) == set(defaults), section
+    bare = {k: v for k, v in full.items() if k in CAN_SECTIONS}
+    bare["can"]["dbc"] = str(bundled("can/packtherm.dbc"))
+    path = tmp_path / "bare.yaml"
+    path.write_text(yaml.safe_dump(bare))
+    a = load_config(bundled(DEFAULT_CONFIG), env={})
+    b = load_config(path, env={})
+    assert replace(b, source=a.source, can=a.can) == a

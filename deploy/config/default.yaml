@@ -51,5 +51,5 @@ health:
 zenoh:
   mode: peer
   connect: []                 # e.g. [tcp/192.168.1.10:7447], the depot router
-  listen: [tcp/127.0.0.1:7447]
+  listen: null                # null: tcp/127.0.0.1:7447, unless the zenoh config file sets its own
   config: null                # a zenoh JSON5 file (TLS, access control)

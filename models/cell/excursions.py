@@ -3,7 +3,7 @@
 The TECM clamps its parameter lookups at the grid's edges, which is right for the hot path
 (a step never fails, an estimator sees a continuous model), but a run that leaves the grid
 (e.g. an ambient of -10 degC for a cell identified at 15-45 degC) then runs on the edge's
-parameters. `GridExcursions` is fed each step's state, or a whole `Trajectory`, and
+parameters. `GridExcursions` is fed each step's state, or a whole `TecmArrays` profile, and
 records per axis and side the number of samples beyond the edge and the furthest
 excursion, so a command can say so once per run (`summary`) and a report or the service's
 health can carry the counts (`to_dict`, `from_dict`).

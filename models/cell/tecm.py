@@ -114,28 +114,11 @@ class TecmStep(NamedTuple):
         return TecmState(self.soc, self.u_rc1_v, self.u_rc2_v, self.temp_k, self.current_a)
 
 
-class Trajectory(NamedTuple):
-    """Whole-profile result of `Tecm.simulate`: arrays over the N samples of the input.
-
-    Index 0 is the initial state; heat arrays hold the mean over the step ending at that
-    sample (0 at index 0).
-    """
-
-    time_s: NDArray[np.float64]
-    current_a: NDArray[np.float64]
-    soc: NDArray[np.float64]
-    u_rc1_v: NDArray[np.float64]
-    u_rc2_v: NDArray[np.float64]
-    temp_k: NDArray[np.float64]
-    voltage_v: NDArray[np.float64]
-    heat_w: NDArray[np.float64]
-    heat_irrev_w: NDArray[np.float64]
-    heat_rev_w: NDArray[np.float64]
-    flags: NDArray[np.int64]
-
-
-class TecmSteps(NamedTuple):
-    """Result of `Tecm.step_many`: N states advanced over the same step, one array each."""
+class TecmArrays(NamedTuple):
+    """TECM states as arrays: N states advanced over one step (`Tecm.step_many`), or a whole
+    profile (`Tecm.simulate`, with the profile's `time_s` and `current_a`: index 0 is the
+    initial state, and heat arrays hold the mean over the step ending at that sample, 0 at
+    index 0)."""
 
     soc: NDArray[np.float64]
     u_rc1_v: NDArray[np.float64]
@@ -146,6 +129,8 @@ class TecmSteps(NamedTuple):
     heat_irrev_w: NDArray[np.float64]
     heat_rev_w: NDArray[np.float64]
     flags: NDArray[np.int64]
+    time_s: NDArray[np.float64] | None = None  # simulate only
+    current_a: NDArray[np.float64] | None = None  # simulate only
 
 
 class Tecm:
@@ -250,7 +235,7 @@ class Tecm:
         params_at: tuple[float, float] | None = None,
         ocv_temp_k: float | None = None,
         capacity_scale: float | NDArray[np.float64] = 1.0,
-    ) -> TecmSteps:
+    ) -> TecmArrays:
         """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
 
         Each state starts at (soc, u_rc1_v, u_rc2_v, temp_k), arrays of N, with cell current `current0_a`
@@ -315,7 +300,7 @@ class Tecm:
         v = ocv - i1 * (r0_end * scale) - u1 - u2
         flags = flags | (v < cell.voltage_min_v) * fl.V_LOW | (v > cell.voltage_max_v) * fl.V_HIGH
         flags |= ((soc1 < 0.0) | (soc1 > 1.0)) * fl.SOC_RANGE
-        return TecmSteps(soc1, u1, u2, temp1, v, q, q_irr, q_rev, flags)
+        return TecmArrays(soc1, u1, u2, temp1, v, q, q_irr, q_rev, flags)
 
     def step_pack(
         self,
@@ -349,7 +334,7 @@ class Tecm:
         hold: Hold = "linear",
         tol_k: float = 1e-11,
         max_iter: int = 60,
-    ) -> Trajectory:
+    ) -> TecmArrays:
         """Whole-profile run on sampled cell current (index 0 is the initial instant).
 
         The same discrete equations as `step`, solved vectorised: SOC by cumulative sum, the
@@ -415,4 +400,5 @@ class Tecm:
         all_flags[1:] |= np.where(volt[1:] > self.cell.voltage_max_v, fl.V_HIGH, 0)
         all_flags[1:] |= np.where((soc[1:] < 0) | (soc[1:] > 1), fl.SOC_RANGE, 0)
         pad = lambda x: np.concatenate([[0.0], x])  # noqa: E731
-        return Trajectory(t, i, soc, u1, u2, temp, volt, pad(q), pad(q_irr), pad(q_rev), all_flags)
+        heat = pad(q), pad(q_irr), pad(q_rev)
+        return TecmArrays(soc, u1, u2, temp, volt, *heat, all_flags, time_s=t, current_a=i)

@@ -17,8 +17,8 @@ solves the affine recurrence for all steps at once (`tecm.affine_scan`), re-deri
 active units from that trajectory and repeats until they no longer change. A trajectory
 whose active units are the ones it was computed with is the sequential one, exactly;
 the first step's units are always right, so each pass fixes at least one more step and
-the loop ends, in practice after two or three passes. Models with several feedback delays
-run the recurrence on Python floats instead. All paths agree to 1e-12 K (tested).
+the loop ends, in practice after two or three passes. A model with other feedback delays
+runs as a batch of one. Both paths agree to 1e-12 K (tested).
 """
 
 from __future__ import annotations
@@ -103,9 +103,8 @@ def run_one(
         return _run_one_affine(
             model, x_ext, temp_past_c, ambient_past_c, ambient_future_c, cooling_w_per_k
         )
-    return _run_one_loop(
-        model, x_ext, temp_past_c, ambient_past_c, ambient_future_c, cooling_w_per_k
-    )
+    batch = (x_ext[None], temp_past_c[None], ambient_past_c[None], ambient_future_c[None])
+    return run_batch(model, *batch, cooling_w_per_k)[0]
 
 
 def _run_one_affine(
@@ -160,54 +159,3 @@ def _run_one_affine(
         x = affine_scan(a, b, x0)
         x_prev = x[:-1]
     return x[1:] if heat else x[1:] + s * amb
-
-
-def _run_one_loop(
-    model: NarxModel,
-    x_ext: NDArray[np.float64],
-    temp_past_c: NDArray[np.float64],
-    ambient_past_c: NDArray[np.float64],
-    ambient_future_c: NDArray[np.float64],
-    cooling_w_per_k: float,
-) -> NDArray[np.float64]:
-    """`run_one` on Python floats, any feedback delays."""
-    spec = model.spec
-    f = model.folded()
-    h = len(ambient_future_c)
-    p = spec.max_feedback_delay
-    z_exo = _exogenous_preactivation(model, x_ext, h).tolist()
-    nx = len(spec.inputs) * len(spec.input_delays)
-    w_fb = f.w1[:, nx:].tolist()
-    w2 = f.w2.tolist()
-    b2 = f.b2
-    rel = spec.feedback == "temp_rel_k"
-    fb = (temp_past_c[-p:] - ambient_past_c[-p:] if rel else temp_past_c[-p:]).tolist()
-    offsets = [p - d for d in spec.feedback_delays]
-    amb_f = ambient_future_c.tolist()
-    units = range(len(w2))
-    heat = spec.form == "heat"
-    increment = spec.target == "increment"
-    decay = k_per_w = 0.0
-    if heat:
-        decay, k_per_w = thermal_factors(cooling_w_per_k, spec.thermal_mass_j_per_k)  # type: ignore[arg-type]
-    temp = float(temp_past_c[-1])
-    out = [0.0] * h
-    for k in range(h):
-        past = [fb[o + k] for o in offsets]
-        zk = z_exo[k]
-        y = b2
-        for j in units:
-            z = zk[j]
-            for w, v in zip(w_fb[j], past, strict=True):
-                z += w * v
-            if z > 0.0:
-                y += w2[j] * z
-        amb = amb_f[k]
-        if heat:
-            temp = amb + (temp - amb) * decay + y * k_per_w
-            fb.append(temp - amb if rel else temp)
-        else:
-            fb.append(fb[-1] + y if increment else y)
-            temp = fb[-1] + amb if rel else fb[-1]
-        out[k] = temp
-    return np.asarray(out)

@@ -90,7 +90,7 @@ def identify_cell(
 ) -> Identification:
     """Identify a cell from HPPC logs; `base` supplies what HPPC cannot (mass, heat
     capacity, voltage limits, nominal voltage). `ocv_tests` (low-rate discharge then
-    charge, `protocols.ocv_test`) give OCV(SOC) at their temperatures instead of the
+    charge, `protocols.low_rate_ocv`) give OCV(SOC) at their temperatures instead of the
     SOC-step fill; each must be at one of the HPPC logs' ambient temperatures.
     `ocv_method` sets the OCV between the rested points (`ocv_curve.OCV_METHODS`);
     `map_fn` maps the per-log fits (`fit_logs`); `soc_lag_25c_s` is the surface-bulk SOC

@@ -210,9 +210,9 @@ def run_ocv_test(
     protocol: Any = None,
     dt_s: float = 60.0,
 ) -> ReferenceRun:
-    """The low-rate pseudo-OCV test (`packtherm.models.protocols.ocv_test`) on the physics cell, from a
+    """The low-rate pseudo-OCV test (`protocols.low_rate_ocv`) on the physics cell, from a
     rested full charge at the ambient temperature, sampled every `dt_s` with sharp steps."""
-    from ..protocols.ocv_test import OcvTestProtocol
+    from ..protocols.low_rate_ocv import OcvTestProtocol
     from ..protocols.schedule import sample_schedule
 
     proto = OcvTestProtocol() if protocol is None else protocol

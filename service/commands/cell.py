@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import argparse
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.numbers import significant as sig
-
-DEFAULT_CELL = "cells/lfp-20ah.yaml"
 
 
 def configure(p: argparse.ArgumentParser) -> None:

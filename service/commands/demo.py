@@ -29,7 +29,7 @@ from pathlib import Path
 import can
 from tqdm import tqdm
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_LOG, bundled
 from packtherm.drivers.can_source import BusSource, LogSource
 from packtherm.drivers.zenoh_publisher import ZenohPublisher
 from packtherm.drivers.zenoh_session import ZenohSettings
@@ -41,7 +41,6 @@ from packtherm.service.offline.demo_report import DemoRecord, summarise, write_p
 from packtherm.service.onboard.config import load_config
 from packtherm.service.onboard.runner import Runner
 
-LOG = "logs/bus-route-aggressive-25c.log.gz"
 DEMO_LIMIT_C = 27.0
 SHOW_EVERY_S = 60  # one listen line per minute of the trip, and every pre-cool switch
 
@@ -89,7 +88,7 @@ def _demo(args: argparse.Namespace, out: Path, precool: PrecoolSettings) -> int:
     endpoint = f"tcp/127.0.0.1:{_free_loopback_port()}"
     config = load_config(overrides={"can.interface": "virtual", "can.channel": channel})
     config = replace(config, precool=precool, zenoh=ZenohSettings(listen=(endpoint,)))
-    log_path = bundled(LOG)
+    log_path = bundled(DEFAULT_LOG)
     duration_s = _duration_s(log_path)
     record = DemoRecord()
     bar = tqdm(total=int(duration_s), unit=" s", desc="demo", file=sys.stderr,

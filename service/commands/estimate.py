@@ -17,7 +17,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log, write_table
 from packtherm.drivers.yaml_file import read_yaml_mapping
@@ -35,7 +35,6 @@ from packtherm.service.errors import UserError
 from packtherm.service.offline.notes import warn, warn_grid
 from packtherm.service.offline.plot_estimate import plot_estimate
 
-DEFAULT_CELL = "cells/lfp-20ah.yaml"
 _DIGITS = {"time_s": 3, "temp_est_sigma_k": 5, "soc_est_sigma_pct": 4, "r_scale_est": 5,
            "cooling_scale_est": 5, "capacity_scale_est": 5, "sensor_offset_est_k": 4, "innovation_voltage_mv": 3,
            "resets": 0}  # fmt: skip

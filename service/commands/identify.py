@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters, save_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_hppc_log
 from packtherm.models.cell.params import RC_NAMES, CellParameters
@@ -37,7 +37,6 @@ from packtherm.models.identification.ocv_curve import DEFAULT_OCV_METHOD
 from packtherm.models.protocols.hppc_log import HppcLog
 from packtherm.service.errors import UserError
 
-DEFAULT_BASE = "cells/lfp-20ah.yaml"
 LABELS = {
     "r0_ohm": ("R0", "mOhm", 1e3),
     "r1_ohm": ("R1", "mOhm", 1e3),
@@ -54,7 +53,7 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--base",
         metavar="CELL.yaml",
-        help=f"cell whose mass, heat capacity and voltage limits are kept (default: bundled {DEFAULT_BASE})",
+        help=f"cell whose mass, heat capacity and voltage limits are kept (default: bundled {DEFAULT_CELL})",
     )
     p.add_argument(
         "--current-dependence",
@@ -103,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.soc_lag_s) and args.soc_lag_s >= 0.0):
         raise UserError(f"--soc-lag-s must be a number of seconds >= 0, got {args.soc_lag_s:g}")
     t0 = time.perf_counter()
-    base = load_cell_parameters(args.base or bundled(DEFAULT_BASE))
+    base = load_cell_parameters(args.base or bundled(DEFAULT_CELL))
     logs, ocv_tests = [], []
     for paths, into in ((args.hppc, logs), (args.ocv_test, ocv_tests)):
         for path in paths:
@@ -128,7 +127,7 @@ def run(args: argparse.Namespace) -> int:
     }
     meta = {
         "description": f"Identified from HPPC data by packtherm identify ({len(logs)} file(s)); "
-        f"mass, heat capacity and voltage limits from {args.base or DEFAULT_BASE}.",
+        f"mass, heat capacity and voltage limits from {args.base or DEFAULT_CELL}.",
         "provenance": provenance,
     }
     t_read = time.perf_counter() - t0

@@ -16,7 +16,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, DEFAULT_DBC, bundled
 from packtherm.drivers.can_log import write_can_log
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import write_drive_log
@@ -31,8 +31,6 @@ from packtherm.service.offline.notes import warn_grid
 from packtherm.service.offline.plot_drive import plot_drive
 
 DEFAULT_VEHICLE = "vehicles/city-bus.yaml"
-DEFAULT_CELL = "cells/lfp-20ah.yaml"
-DEFAULT_DBC = "can/packtherm.dbc"
 DEFAULT_CHARGE_S = 300.0
 
 

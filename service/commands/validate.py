@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log
 from packtherm.models.cell.accuracy import compare, error_metrics
@@ -30,7 +30,6 @@ from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.service.errors import UserError
 from packtherm.service.offline.notes import warn_grid
 
-DEFAULT_CELL = "cells/lfp-20ah.yaml"
 QUANTISED_K = (
     0.05  # a smallest step between distinct logged temperatures this large is a resolution
 )

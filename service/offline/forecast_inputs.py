@@ -11,7 +11,7 @@ import argparse
 from collections.abc import Sequence
 from pathlib import Path
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, DEFAULT_MODEL, bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.drive_sets import load_manifest, read_drive
 from packtherm.drivers.model_file import load_model
@@ -21,9 +21,6 @@ from packtherm.models.forecast.dataset import DatasetError, Drive
 from packtherm.models.forecast.model_arrays import ModelFileError
 from packtherm.models.forecast.network import NarxModel
 from packtherm.service.errors import UserError
-
-DEFAULT_CELL = "cells/lfp-20ah.yaml"
-DEFAULT_MODEL = "models/narx-city-bus.npz"
 
 
 def add_drive_options(p: argparse.ArgumentParser, splits_help: str | None = None) -> None:

@@ -28,13 +28,14 @@ exits with 78, EX_CONFIG).
 from __future__ import annotations
 
 import copy
+import dataclasses
 import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from packtherm.deploy import bundled
+from packtherm.deploy import DEFAULT_CELL, DEFAULT_CONFIG, DEFAULT_MODEL, bundled
 from packtherm.drivers.signal_map import CanConfig, SignalMapError, parse_can_config
 from packtherm.drivers.yaml_file import read_yaml_mapping
 from packtherm.drivers.zenoh_session import MODES, ZenohSettings
@@ -44,13 +45,12 @@ from packtherm.models.forecast.precool import PrecoolSettings
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.environment import OTHER_ENV
 
-DEFAULT_CONFIG = "config/default.yaml"
-DEFAULT_CELL = "cells/lfp-20ah.yaml"
-DEFAULT_MODEL = "models/narx-city-bus.npz"
 ENV_PREFIX = "PACKTHERM_"
 CAN_SECTIONS = ("vehicle_id", "can", "sampler", "signals")
 REQUIRED_INPUTS = ("current_a",)
-SECTIONS: dict[str, dict[str, Any]] = {  # section -> key -> default
+# section -> key -> default: the one statement of the defaults (deploy/config/default.yaml
+# documents the same values; a test holds the two equal)
+SECTIONS: dict[str, dict[str, Any]] = {
     "pack": {"layout": "160S20P", "cooling_w_per_k": 0.0},
     "cell": {},
     "model": {},
@@ -58,13 +58,7 @@ SECTIONS: dict[str, dict[str, Any]] = {  # section -> key -> default
     "estimator": {},
     "inputs": {},
     "forecast": {"scenarios": ["heat-average", "recent"], "horizon_s": 120, "advice_scenario": ""},
-    "precool": {
-        "limit_c": 35.0,
-        "hysteresis_k": 0.5,
-        "min_on_s": 60.0,
-        "min_off_s": 30.0,
-        "min_power_w": 1000.0,
-    },
+    "precool": dataclasses.asdict(PrecoolSettings()),
     "state": {"dir": "", "save_every_s": 10.0, "max_age_s": 900.0},
     "health": {"every_s": 5.0},
     "zenoh": {"mode": "peer", "connect": [], "listen": None, "config": None},
@@ -202,16 +196,16 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
     for name, defaults in SECTIONS.items():
         if name in FILE_KEYS:
             continue
-        sec = f.section(name, {})
+        sec = f.section(name, {}, defaults=defaults)
         if name not in ("estimator", "inputs"):
             sec.reject_unknown(defaults)
         sections[name] = sec
     pack_s = sections["pack"]
     try:
-        pack = PackLayout.parse(pack_s.text("layout", "160S20P"))
+        pack = PackLayout.parse(pack_s.text("layout"))
     except ValueError as exc:
         raise pack_s.fail("layout", str(exc)) from None
-    cooling = pack_s.number("cooling_w_per_k", 0.0, ge=0)
+    cooling = pack_s.number("cooling_w_per_k", ge=0)
     cell_path = _file(f, "cell", path, DEFAULT_CELL)
     model_path = _file(f, "model", path, DEFAULT_MODEL)
     estimator = _estimator(sections["sensor"], sections["estimator"])
@@ -219,22 +213,22 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
     inputs.reject_unknown(VEHICLE_INPUTS)
     constants = {k: inputs.number(k) for k in inputs.doc}
     fc = sections["forecast"]
-    scenarios = _string_list(fc, "scenarios", ["heat-average", "recent"])
+    scenarios = _string_list(fc, "scenarios")
     if not scenarios:
         raise fc.fail("scenarios", "must name at least one scenario")
-    horizon = int(fc.number("horizon_s", 120, integer=True, ge=10, le=600))
-    advice = fc.raw("advice_scenario", "") or scenarios[0]
+    horizon = int(fc.number("horizon_s", integer=True, ge=10, le=600))
+    advice = fc.raw("advice_scenario") or scenarios[0]
     if advice not in scenarios:
         raise fc.fail(
             "advice_scenario", f"must be one of the scenarios {scenarios}, got {advice!r}"
         )
     pc = sections["precool"]
     precool = PrecoolSettings(
-        limit_c=pc.number("limit_c", 35.0, ge=-40, le=100),
-        hysteresis_k=pc.number("hysteresis_k", 0.5, ge=0, le=10),
-        min_on_s=pc.number("min_on_s", 60.0, ge=0),
-        min_off_s=pc.number("min_off_s", 30.0, ge=0),
-        min_power_w=pc.number("min_power_w", 1000.0, ge=0),
+        limit_c=pc.number("limit_c", ge=-40, le=100),
+        hysteresis_k=pc.number("hysteresis_k", ge=0, le=10),
+        min_on_s=pc.number("min_on_s", ge=0),
+        min_off_s=pc.number("min_off_s", ge=0),
+        min_power_w=pc.number("min_power_w", ge=0),
     )
     st = sections["state"]
     state_dir = _state_dir(st, path)
@@ -253,9 +247,9 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
         advice_scenario=advice,
         precool=precool,
         state_dir=state_dir,
-        save_every_s=st.number("save_every_s", 10.0, gt=0),
-        state_max_age_s=st.number("max_age_s", 900.0, gt=0),
-        health_every_s=sections["health"].number("every_s", 5.0, ge=1),
+        save_every_s=st.number("save_every_s", gt=0),
+        state_max_age_s=st.number("max_age_s", gt=0),
+        health_every_s=sections["health"].number("every_s", ge=1),
         zenoh=zenoh,
     )
 
@@ -276,10 +270,10 @@ def _estimator(sensor: Fields, extra: Fields) -> dict[str, Any]:
     from packtherm.models.estimation import EstimatorConfig, EstimatorConfigError
 
     settings = {
-        "sensor_step_k": sensor.number("step_k", 0.5, ge=0),
-        "sensor_lag_s": sensor.number("lag_s", 0.0, ge=0),
-        "sensor_noise_k": sensor.number("noise_k", 0.02, ge=0),
-        "sensor_offset_k": sensor.number("offset_k", 0.0),
+        "sensor_step_k": sensor.number("step_k", ge=0),
+        "sensor_lag_s": sensor.number("lag_s", ge=0),
+        "sensor_noise_k": sensor.number("noise_k", ge=0),
+        "sensor_offset_k": sensor.number("offset_k"),
         **dict(extra.doc),
     }
     try:
@@ -289,17 +283,17 @@ def _estimator(sensor: Fields, extra: Fields) -> dict[str, Any]:
     return settings
 
 
-def _string_list(f: Fields, key: str, default: list[str]) -> list[str]:
-    value = f.raw(key, default)
+def _string_list(f: Fields, key: str) -> list[str]:
+    value = f.raw(key)
     if isinstance(value, str):
         value = [value]
     if not isinstance(value, list) or not all(isinstance(v, str) and v for v in value):
         raise f.fail(key, f"must be a list of names, got {value!r}")
-    return value
+    return list(value)  # a copy: never the defaults' own list
 
 
 def _state_dir(st: Fields, path: Path) -> Path:
-    value = st.raw("dir", "") or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
+    value = st.raw("dir") or os.environ.get("STATE_DIRECTORY", "").split(":")[0]
     if not value:
         base = os.environ.get("XDG_STATE_HOME") or str(Path.home() / ".local" / "state")
         return Path(base) / "packtherm"
@@ -309,12 +303,12 @@ def _state_dir(st: Fields, path: Path) -> Path:
 
 
 def _zenoh(z: Fields, path: Path) -> ZenohSettings:
-    mode = z.text("mode", "peer", choices=MODES)
-    connect = _string_list(z, "connect", [])
-    listen = z.raw("listen", None)
+    mode = z.text("mode", choices=MODES)
+    connect = _string_list(z, "connect")
+    listen = z.raw("listen")
     if listen is not None:
-        listen = _string_list(z, "listen", [])
-    file = z.raw("config", None)
+        listen = _string_list(z, "listen")
+    file = z.raw("config")
     config_file = None
     if file is not None:
         if not isinstance(file, str):

@@ -1,5 +1,5 @@
 """`packtherm reference ocv`: the low-rate pseudo-OCV test (discharge, rest, charge) of
-`packtherm.models.protocols.ocv_test` on the physics cell, written as an HPPC-format CSV."""
+`packtherm.models.protocols.low_rate_ocv` on the physics cell, written as an HPPC-format CSV."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import argparse
 import math
 
 from packtherm.drivers.csv_log import write_hppc_log
-from packtherm.models.protocols.ocv_test import OcvTestProtocol
+from packtherm.models.protocols.low_rate_ocv import OcvTestProtocol
 from packtherm.models.reference import dfn
 from packtherm.service.commands.reference.common import (
     add_ambient_option,
