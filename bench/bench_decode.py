@@ -52,8 +52,9 @@ sys.path.insert(0, str(HERE.parent / "tests"))
 
 from can_synth import DEFAULT_CONFIG, encode_drive, load, synthetic_drive, write_log  # noqa: E402
 
+from packtherm.drivers.bus_source import BusSource  # noqa: E402
 from packtherm.drivers.can_decode import Decoder  # noqa: E402
-from packtherm.drivers.can_source import BusSource, LogSource  # noqa: E402
+from packtherm.drivers.log_source import LogSource  # noqa: E402
 from packtherm.service.onboard.sampler import Sampler, ingest  # noqa: E402
 
 UNMAPPED_PER_MAPPED = 9

@@ -16,7 +16,8 @@ import can.io.mf4
 import pytest
 from can_synth import DEFAULT_CONFIG, encode_drive, load, synthetic_drive, write_log
 
-from packtherm.drivers.can_source import LogSource, SourceError
+from packtherm.drivers.can_source import SourceError
+from packtherm.drivers.log_source import LogSource
 from packtherm.service.cli import main
 
 GARBAGE = bytes(range(256)) * 8  # no newline-free run of text, every byte value

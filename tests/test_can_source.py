@@ -15,9 +15,11 @@ from can_synth import DEFAULT_CONFIG, encode_drive, load, synthetic_drive, write
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from packtherm.drivers import can_source
+from packtherm.drivers import bus_source, log_source
+from packtherm.drivers.bus_source import Backoff, BusSource
 from packtherm.drivers.can_decode import Decoder
-from packtherm.drivers.can_source import Backoff, BusSource, LogSource, SourceError
+from packtherm.drivers.can_source import SourceError
+from packtherm.drivers.log_source import LogSource
 from packtherm.service.commands.replay import replay
 from packtherm.service.onboard.sampler import Sampler, ingest
 
@@ -117,7 +119,7 @@ def test_paced_log_follows_timestamps_times_speed_and_shortens_long_gaps(tmp_pat
     path.write_text("\n".join(lines) + "\n")
     times = [math.nan, 100.0, 101.0, math.inf, 103.0, 203.0]
     clock = FakeClock()
-    monkeypatch.setattr(can_source.time, "perf_counter", clock.perf_counter)
+    monkeypatch.setattr(log_source.time, "perf_counter", clock.perf_counter)
     source = LogSource(path, speed=4.0, max_gap_s=60.0)
     source._closed = clock
     got = [ts for ts, _ in source]
@@ -151,7 +153,7 @@ def data(i):
 def test_bus_going_away_is_retried_with_capped_backoff_and_reading_resumes(caplog):
     netdown = can.CanOperationError("Network is down", errno.ENETDOWN)  # ip link set down
     gone = can.CanOperationError("No such device", errno.ENODEV)  # adapter unplugged
-    busoff = can.Message(timestamp=0, is_error_frame=True, arbitration_id=can_source.CAN_ERR_BUSOFF)
+    busoff = can.Message(timestamp=0, is_error_frame=True, arbitration_id=bus_source.CAN_ERR_BUSOFF)
     bus_a = ScriptedBus([data(0), netdown, data(1), gone])
     bus_b = ScriptedBus([data(2), busoff, busoff, data(3), netdown, netdown])
     bus_c = ScriptedBus([None, data(4), data(5)])

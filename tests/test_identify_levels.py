@@ -9,10 +9,10 @@ from packtherm.models.identification.level_fit import (
     STALL_AFTER_ITERATIONS,
     STALL_ITERATIONS,
     STALL_REL_COST,
-    LevelFit,
     _stop_when_stalled,
     history_profile,
 )
+from packtherm.models.identification.level_types import LevelFit, PulseFit
 from packtherm.models.identification.segments import find_levels, segment_runs
 from packtherm.models.protocols.hppc import HppcProtocol
 from packtherm.models.protocols.schedule import sample_schedule
@@ -103,15 +103,14 @@ def test_merged_relaxation_gives_the_scan_of_every_sample():
 
     from packtherm.deploy import bundled
     from packtherm.drivers.cell_file import load_cell_parameters
-    from packtherm.models.identification.level_fit import (
-        FitSettings,
-        LogArrays,
-        _edge_r0,
-        _parameters,
-        _problem,
-        _relaxation_window,
-    )
     from packtherm.models.identification.level_model import SLOPE_DEFAULTS
+    from packtherm.models.identification.level_setup import (
+        edge_r0,
+        parameters,
+        relaxation_window,
+        scan_problem,
+    )
+    from packtherm.models.identification.level_types import FitSettings, LogArrays
     from packtherm.models.protocols.synth import synthesize_hppc
 
     cell = load_cell_parameters(bundled("cells/lfp-20ah.yaml"))
@@ -120,15 +119,15 @@ def test_merged_relaxation_gives_the_scan_of_every_sample():
                        log["soc_pct"] / 100.0, log["temp_c"])  # fmt: skip
     level = find_levels(segment_runs(arrays.t, arrays.i))[0][1]
     settings = FitSettings()
-    window = _relaxation_window(arrays.t, level, settings)
+    window = relaxation_window(arrays.t, level, settings)
     every = dataclasses.replace(window, r_fit=np.arange(level.relax.start, level.relax.stop))
-    fits = _edge_r0(arrays, level)
-    merged = _problem(arrays, level, window, fits, None, {})
-    full = _problem(arrays, level, every, fits, None, {})
+    fits = edge_r0(arrays, level)
+    merged = scan_problem(arrays, level, window, fits, None, {})
+    full = scan_problem(arrays, level, every, fits, None, {})
     assert merged.merged is not None and full.merged is None
     assert len(merged.idx) < len(full.idx) / 5  # a long relaxation, a few fitted samples
     assert np.ptp(arrays.temp_c[level.relax.start : level.relax.stop]) > 0.01  # it cools
-    vec, _ = _parameters(arrays, level, window, merged, fits, settings, None, {})
+    vec, _ = parameters(arrays, level, window, merged, fits, settings, None, {})
     rng = np.random.default_rng(3)
     lo, hi = vec.bounds()
     first = vec.index("r1_0")
@@ -148,20 +147,15 @@ def test_the_slow_history_kept_between_evaluations_is_the_one_for_these_paramete
     import dataclasses
 
     from packtherm.models.cell.exact_steps import rc_scan
-    from packtherm.models.identification.level_fit import (
-        FitSettings,
-        LogArrays,
-        _edge_r0,
-        _problem,
-        _relaxation_window,
-    )
     from packtherm.models.identification.level_model import SlowHistory
+    from packtherm.models.identification.level_setup import edge_r0, relaxation_window, scan_problem
+    from packtherm.models.identification.level_types import FitSettings, LogArrays
 
     t, i, levels, _ = _levels()
     n = len(t)
     arrays = LogArrays(t, i, np.full(n, 3.3), np.linspace(1.0, 0.7, n), np.full(n, 25.0))
     level = levels[1]
-    window = _relaxation_window(t, level, FitSettings())
+    window = relaxation_window(t, level, FitSettings())
     rng = np.random.default_rng(8)
     steps = 300
     hist = SlowHistory(
@@ -169,7 +163,7 @@ def test_the_slow_history_kept_between_evaluations_is_the_one_for_these_paramete
         d_temp=rng.uniform(-1, 1, steps), weight=np.linspace(1, 0, steps), r2_above_ohm=2e-4,
         tau2_above_s=300.0,
     )  # fmt: skip
-    base = _problem(arrays, level, window, _edge_r0(arrays, level), None, {})
+    base = scan_problem(arrays, level, window, edge_r0(arrays, level), None, {})
     problem = dataclasses.replace(base, history=hist)
 
     def fresh(tau2, c2, alpha2):
@@ -193,7 +187,7 @@ def test_a_refit_without_the_failed_pulses_that_fails_itself_keeps_the_first_fit
     from packtherm.models.identification import level_fit as lf
 
     def pulse(problems=()):
-        return lf.PulseFit(index=0, current_a=10.0, soc=0.1, soc_r0=0.1, temp_c=25.0,
+        return PulseFit(index=0, current_a=10.0, soc=0.1, soc_r0=0.1, temp_c=25.0,
                            temp_r0_c=25.0, r0_ohm=3e-3, r0_start_ohm=3e-3, r0_end_ohm=3e-3,
                            problems=list(problems))  # fmt: skip
 

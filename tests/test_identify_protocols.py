@@ -9,7 +9,7 @@ import pytest
 from packtherm.deploy import bundled
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.models.identification.identify import identify_cell
-from packtherm.models.identification.level_fit import LevelFit
+from packtherm.models.identification.level_types import LevelFit
 from packtherm.models.identification.ocv import (
     SOC_LAG_25C_S,
     TIE_DECAY_S,

@@ -6,7 +6,7 @@ import dataclasses
 
 import numpy as np
 
-from packtherm.models.identification.level_fit import PulseFit
+from packtherm.models.identification.level_types import PulseFit
 from packtherm.models.identification.rc_tables import GridAxes, order_branches, rc_tables
 
 R0, R1, C1, R2, C2 = 4e-3, 1e-4, 5e4, 2e-4, 1e6

@@ -32,7 +32,7 @@ from threadpoolctl import threadpool_limits
 from ..cell.params import CellParameters
 from ..protocols.hppc_log import HppcLog
 from .arrhenius_nodes import round_kept_positive, with_arrhenius_nodes
-from .level_fit import FitSettings
+from .level_types import FitSettings
 from .log_fit import LogFits, fit_log
 from .ocv import SOC_LAG_25C_S, SOC_LAG_Q10
 from .ocv_curve import DEFAULT_OCV_METHOD, OCV_METHODS, SOC_STEP_METHODS, ocv_curve, rested_ocv

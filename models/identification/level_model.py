@@ -5,7 +5,7 @@ The scan covers the level's relaxation (log-spaced samples, the runs of unfitted
 between them merged into exact decay steps: `MergedRests`) and every sample from the
 rested instant on, with the current linear over each step (as `Tecm`). Within the level,
 OCV = OCV0 + k- (s - s0)- + k+ (s - s0)+ + theta (T - T0) (plus q- (s - s0)-^2 + q+ (s -
-s0)+^2 where the pulses move SOC further than `level_fit.CURVATURE_SOC` from s0: a 30 s
+s0)+^2 where the pulses move SOC further than `level_types.CURVATURE_SOC` from s0: a 30 s
 4C pulse moves it by 3 %, over which LFP's OCV bends), and the parameters follow
 common relative slopes in SOC (gamma for R0/R1, beta1/beta2 for the time constants) and
 temperature (alpha0 for R0, alpha for the fast branch, alpha2 for the slow one), measured

@@ -18,15 +18,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..protocols.hppc_log import HppcLog
-from .level_fit import (
-    FitSettings,
-    HeldSlowBranch,
-    LevelFit,
-    LogArrays,
-    fit_level_robust,
-    history_profile,
-    relaxation_is_informative,
-)
+from .level_fit import fit_level_robust, history_profile, relaxation_is_informative
+from .level_types import FitSettings, HeldSlowBranch, LevelFit, LogArrays
 from .segments import IdentificationError, Level, Run, find_levels, segment_runs
 from .thinning import sample_period_s, thin_for_fit
 

@@ -37,7 +37,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..cell.exact_steps import rc_scan
-from .level_fit import LevelFit
+from .level_types import LevelFit
 from .segments import Run
 
 TIE_DECAY_S = 60.0  # the time constant of the upper end's mismatch along a SOC step

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from ..cell.params import RC_NAMES
 from .grid import fit_butler_volmer, fit_grid
-from .level_fit import PulseFit
+from .level_types import PulseFit
 from .log_fit import LogFits
 from .segments import IdentificationError
 

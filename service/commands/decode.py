@@ -22,9 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from packtherm.drivers.bus_source import BusSource
 from packtherm.drivers.can_decode import Decoder, load_dbc
-from packtherm.drivers.can_source import BusSource, CanSource, LogSource, SourceError
+from packtherm.drivers.can_source import CanSource, SourceError
 from packtherm.drivers.csv_log import DRIVE_COLUMNS, write_drive_log
+from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.signal_map import (
     CanConfig,
     SignalMapError,

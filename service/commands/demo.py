@@ -30,7 +30,8 @@ import can
 from tqdm import tqdm
 
 from packtherm.deploy import DEFAULT_LOG, bundled
-from packtherm.drivers.can_source import BusSource, LogSource
+from packtherm.drivers.bus_source import BusSource
+from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.zenoh_publisher import ZenohPublisher
 from packtherm.drivers.zenoh_session import ZenohSettings
 from packtherm.drivers.zenoh_subscriber import ZenohSubscriber

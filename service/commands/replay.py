@@ -15,7 +15,8 @@ from dataclasses import dataclass
 
 import can
 
-from packtherm.drivers.can_source import LogSource, SourceError
+from packtherm.drivers.can_source import SourceError
+from packtherm.drivers.log_source import LogSource
 from packtherm.service.errors import UserError
 
 log = logging.getLogger("packtherm.can")

@@ -20,7 +20,8 @@ import sys
 import time
 from typing import Any
 
-from packtherm.drivers.can_source import LogSource, SourceError
+from packtherm.drivers.can_source import SourceError
+from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.signal_map import SignalMapError
 from packtherm.drivers.zenoh_publisher import ZenohPublisher, key_of
 from packtherm.drivers.zenoh_session import (

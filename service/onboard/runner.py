@@ -35,9 +35,10 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from packtherm.drivers.bus_source import BusSource
 from packtherm.drivers.can_decode import Decoder, load_dbc
-from packtherm.drivers.can_source import BusSource, LogSource
 from packtherm.drivers.cell_file import load_cell_parameters
+from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.model_file import load_model
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.onboard import payloads, state_store
