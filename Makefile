@@ -5,7 +5,7 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 LOCK := constraints.txt
-EXTRAS := dev,reference,train,mf4
+EXTRAS := dev,reference,train,mf4,dashboard,kuksa
 FAST := not physics and not vm and not slow
 
 .PHONY: demo tour test test-fast test-latest lock bench vm-deps wheel-check training-data \
