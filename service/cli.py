@@ -41,6 +41,7 @@ COMMANDS = {
     "run": "the onboard service: CAN -> estimate -> forecast -> pre-cooling advice over Zenoh",
     "listen": "show the service's forecasts and pre-cooling advice as they arrive",
     "router": "a depot Zenoh router for the fleet (zenoh in router mode)",
+    "dashboard": "the depot's live web page of the fleet's forecasts and pre-cool advice",
     "demo": "the whole onboard chain on the bundled CAN log (virtual bus, Zenoh on loopback)",
 }
 ALIASES = {"drivers": "styles"}  # former names, kept for one release

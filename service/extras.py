@@ -31,6 +31,9 @@ EXTRAS = {
     "pybamm": Extra("pybamm", "pybamm", "reference", ("packtherm/models/reference/",)),
     "torch": Extra("torch", "torch", "train",
                    ("packtherm/models/forecast/train_lm", "packtherm/models/forecast/torch_narx")),
+    "aiohttp": Extra("aiohttp", "aiohttp", "dashboard", ("packtherm/service/dashboard/",)),
+    "kuksa-client": Extra("kuksa-client", "kuksa_client", "kuksa",
+                          ("packtherm/drivers/kuksa_sink",)),
 }  # fmt: skip
 # A type error or a missing attribute inside the package or its adapters means its API
 # changed; any other exception is the command's own and passes through.
