@@ -52,6 +52,8 @@ OTHER_ENV = {
     CACHE_ENV: "the physics-reference cache",
     "PACKTHERM_REQUIRE_VCAN_VM": "the tests: the real-SocketCAN VM test must run",
     "PACKTHERM_VCAN_VM_CACHE": "tools/vcan-vm: where the VM's kernel is kept",
+    "PACKTHERM_REQUIRE_BROWSER": "the tests: the dashboard's headless-Chromium test must run",
+    "PACKTHERM_DASHBOARD_PNG": "the tests: where to copy the dashboard's screenshot",
 }
 CAN_SECTIONS = ("vehicle_id", "can", "sampler", "signals")
 REQUIRED_INPUTS = ("current_a",)

@@ -91,8 +91,9 @@ def chart(v: Vehicle, after_seq: int = 0) -> dict[str, Any]:
         else {
             "t": fc["t"],
             "tick": fc["tick"],
-            "scenarios": [{"scenario": s["scenario"], "temps_c": s["temps_c"]}
-                          for s in fc["scenarios"]],  # fmt: skip
+            "scenarios": [
+                {"scenario": s["scenario"], "temps_c": s["temps_c"]} for s in fc["scenarios"]
+            ],  # fmt: skip
         },
         "limit_c": adv["limit_c"] if adv else None,
     }

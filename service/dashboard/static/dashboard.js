@@ -168,7 +168,8 @@ function draw(c) {
   for (let t = now - Math.floor((now - t0) / tick) * tick; t <= t1 + 1e-6; t += tick) {
     g.beginPath(); g.moveTo(x(t), T); g.lineTo(x(t), h - B); g.stroke();
     const m = Math.round((t - now) / 60);
-    g.fillText(m === 0 ? "now" : `${m > 0 ? "+" : ""}${m} min`, x(t), h - B + 4);
+    g.textAlign = x(t) > w - R - 24 ? "right" : "center";
+    g.fillText(m === 0 ? "now" : `${m > 0 ? "+" : ""}${m} min`, Math.min(x(t), w - R), h - B + 4);
   }
 
   // pre-cool windows: each advice that recommended cooling shades until the next advice
