@@ -1,5 +1,5 @@
 """Vet a payload before the dashboard keeps it: the fields it uses, of the types the schemas
-in docs/schemas/ give them. A payload that fails is `Rejected` (the reason says which
+in docs/schemas/ give them. A payload that fails is `RejectedError` (the reason says which
 field), never half-kept; the page shows only numbers that passed here.
 """
 
@@ -16,7 +16,7 @@ MAX_SCENARIOS = 8
 _KEY = re.compile(r"^vehicle/([^/]+)/bms/thermal/([^/]+)$")
 
 
-class Rejected(ValueError):
+class RejectedError(ValueError):
     """A payload (or its key) the dashboard does not keep; str() is the reason."""
 
 
@@ -24,19 +24,19 @@ def split_key(key: str) -> tuple[str, str]:
     """(vehicle id, kind) of `vehicle/{id}/bms/thermal/{kind}`."""
     match = _KEY.match(key)
     if match is None:
-        raise Rejected("key is not vehicle/{id}/bms/thermal/{kind}")
+        raise RejectedError("key is not vehicle/{id}/bms/thermal/{kind}")
     vehicle, kind = match.groups()
     if kind not in KINDS:
-        raise Rejected(f"unknown kind {kind[:20]!r}")
+        raise RejectedError(f"unknown kind {kind[:20]!r}")
     if len(vehicle) > MAX_ID_CHARS or not vehicle.isprintable():
-        raise Rejected("vehicle id too long or not printable")
+        raise RejectedError("vehicle id too long or not printable")
     return vehicle, kind
 
 
 def finite(x: Any, name: str) -> float:
     """x as a float if it is a finite number (bool is not one)."""
     if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
-        raise Rejected(f"{name} is not a finite number")
+        raise RejectedError(f"{name} is not a finite number")
     return float(x)
 
 
@@ -51,22 +51,22 @@ def integer(p: dict[str, Any], name: str, *, null: bool = False) -> int | None:
     if x is None and null:
         return None
     if isinstance(x, bool) or not isinstance(x, int):
-        raise Rejected(f"{name} is not an integer")
+        raise RejectedError(f"{name} is not an integer")
     return x
 
 
 def flag(p: dict[str, Any], name: str) -> bool:
     x = p.get(name)
     if not isinstance(x, bool):
-        raise Rejected(f"{name} is not true or false")
+        raise RejectedError(f"{name} is not true or false")
     return x
 
 
 def _head(p: dict[str, Any], vehicle: str, kind: str) -> dict[str, Any]:
     if p.get("schema") != f"packtherm.{kind}/1":
-        raise Rejected(f"schema is not packtherm.{kind}/1")
+        raise RejectedError(f"schema is not packtherm.{kind}/1")
     if p.get("vehicle_id") != vehicle:
-        raise Rejected("vehicle_id differs from the key's")
+        raise RejectedError("vehicle_id differs from the key's")
     return {"t": number(p, "timestamp_unix_s"), "tick": integer(p, "tick")}
 
 
@@ -84,14 +84,14 @@ def estimate(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
 def forecast(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
     scenarios = p.get("scenarios")
     if not isinstance(scenarios, list) or not 1 <= len(scenarios) <= MAX_SCENARIOS:
-        raise Rejected(f"scenarios is not a list of 1-{MAX_SCENARIOS}")
+        raise RejectedError(f"scenarios is not a list of 1-{MAX_SCENARIOS}")
     kept = []
     for s in scenarios:
         if not isinstance(s, dict) or not isinstance(s.get("scenario"), str):
-            raise Rejected("a scenario has no name")
+            raise RejectedError("a scenario has no name")
         temps = s.get("temps_c")
         if not isinstance(temps, list) or not 1 <= len(temps) <= MAX_HORIZON:
-            raise Rejected("temps_c is not a list of numbers")
+            raise RejectedError("temps_c is not a list of numbers")
         kept.append(
             {
                 "scenario": s["scenario"][:MAX_ID_CHARS],
@@ -107,7 +107,7 @@ def forecast(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
 def precool(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
     scenario = p.get("scenario")
     if not isinstance(scenario, str):
-        raise Rejected("scenario is not a string")
+        raise RejectedError("scenario is not a string")
     return {
         **_head(p, vehicle, "precool"),
         "scenario": scenario[:MAX_ID_CHARS],
@@ -121,11 +121,11 @@ def precool(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
 def health(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
     stale = p.get("stale_inputs")
     if not isinstance(stale, list) or not all(isinstance(s, str) for s in stale):
-        raise Rejected("stale_inputs is not a list of names")
+        raise RejectedError("stale_inputs is not a list of names")
     est = p.get("estimator")
     counters = est.get("counters") if isinstance(est, dict) else None
     if not isinstance(counters, dict):
-        raise Rejected("estimator.counters is missing")
+        raise RejectedError("estimator.counters is missing")
     count = lambda name: integer(counters, name, null=True) or 0  # noqa: E731
     return {
         **_head(p, vehicle, "health"),

@@ -37,7 +37,7 @@ class Vehicle:
         before = self.latest.get(kind)
         if before is not None and got["t"] < before["t"]:
             if got["tick"] != 1:
-                raise checks.Rejected("older than the payload already kept")
+                raise checks.RejectedError("older than the payload already kept")
             self.points.clear()  # the service restarted on an earlier clock (a replay)
             self.advice.clear()
         if kind == "estimate" and before is not None and got["resets"] > before["resets"]:
@@ -76,11 +76,11 @@ class Fleet:
                 v = self.vehicles.get(vehicle_id)
                 if v is None:
                     if len(self.vehicles) >= MAX_VEHICLES:
-                        raise checks.Rejected("too many vehicles")
+                        raise checks.RejectedError("too many vehicles")
                     v = self.vehicles[vehicle_id] = Vehicle(vehicle_id)
                 v.keep(kind, got)
                 v.heard_s = self.clock()
-        except checks.Rejected as exc:
+        except checks.RejectedError as exc:
             with self._lock:
                 self.rejected[str(exc)] += 1
             return False

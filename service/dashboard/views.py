@@ -93,7 +93,7 @@ def chart(v: Vehicle, after_seq: int = 0) -> dict[str, Any]:
             "tick": fc["tick"],
             "scenarios": [
                 {"scenario": s["scenario"], "temps_c": s["temps_c"]} for s in fc["scenarios"]
-            ],  # fmt: skip
+            ],
         },
         "limit_c": adv["limit_c"] if adv else None,
     }
