@@ -77,6 +77,11 @@ class ZenohPublisher:
         self._token = self._session.liveliness().declare_token(alive_key(self.vehicle_id))
         return self
 
+    @property
+    def session(self) -> Any:
+        """The open zenoh session (None before `open`), for other publishers to share."""
+        return self._session
+
     def put(self, kind: str, payload: dict[str, Any]) -> bool:
         """Publish one payload (JSON); False (and counted) if zenoh refused it."""
         try:

@@ -54,6 +54,7 @@ OTHER_ENV = {
     "PACKTHERM_VCAN_VM_CACHE": "tools/vcan-vm: where the VM's kernel is kept",
     "PACKTHERM_REQUIRE_BROWSER": "the tests: the dashboard's headless-Chromium test must run",
     "PACKTHERM_DASHBOARD_PNG": "the tests: where to copy the dashboard's screenshot",
+    "PACKTHERM_VSS_SPEC": "the tests: a COVESA VSS 6.0 spec/ folder to validate the overlay against",
 }
 CAN_SECTIONS = ("vehicle_id", "can", "sampler", "signals")
 REQUIRED_INPUTS = ("current_a",)

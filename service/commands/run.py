@@ -22,6 +22,7 @@ from typing import Any
 
 from packtherm.drivers.can_source import LogSource, SourceError
 from packtherm.drivers.signal_map import SignalMapError
+from packtherm.drivers.vss_zenoh import DEFAULT_PREFIX, VssZenohPublisher
 from packtherm.drivers.zenoh_publisher import ZenohPublisher, key_of
 from packtherm.drivers.zenoh_session import (
     ZenohConfigError,
@@ -34,6 +35,8 @@ from packtherm.models.forecast import ModelFileError
 from packtherm.service.config import ConfigError, ServiceConfig, load_config
 from packtherm.service.errors import ServiceConfigError, UnavailableError, UserError
 from packtherm.service.runner import Runner
+from packtherm.service.vss_signals import SIGNALS
+from packtherm.service.vss_sink import VssSink
 
 log = logging.getLogger("packtherm.service")
 OPEN_RETRIES_S = (1.0, 2.0)  # a busy port or a missing router: tried three times in 3 s
@@ -48,6 +51,11 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--vehicle-id", help="override the config's vehicle_id")
     p.add_argument("--state-dir", help="override the config's state directory")
     p.add_argument("--no-state", action="store_true", help="neither resume nor save the state")
+    p.add_argument("--vss-prefix", default=DEFAULT_PREFIX, metavar="PREFIX",
+                   help="zenoh prefix of the VSS signals (default vehicle/{vehicle_id}/vss; "
+                   "'' for KUKSA's zenoh provider's own Vehicle/... keys; docs/vss.md)")  # fmt: skip
+    p.add_argument("--kuksa", metavar="HOST:PORT",
+                   help="also provide the VSS signals to this KUKSA databroker (needs the kuksa extra)")  # fmt: skip
     add_zenoh_arguments(p)
     p.set_defaults(func=run)
 
@@ -86,8 +94,9 @@ def run(args: argparse.Namespace) -> int:
         except SourceError as exc:
             raise UserError(str(exc)) from None
     publisher = ZenohPublisher(config.zenoh, config.vehicle_id)
+    sink = VssSink(publisher, [])
     try:
-        runner = Runner(config, publisher, frame_source=log_source, save_state=not args.no_state)
+        runner = Runner(config, sink, frame_source=log_source, save_state=not args.no_state)
     except (CellParameterError, ModelFileError, SignalMapError, SourceError) as exc:
         raise ServiceConfigError(str(exc)) from None
     announce(config, runner, args)
@@ -96,6 +105,7 @@ def run(args: argparse.Namespace) -> int:
     }
     try:
         open_publisher(publisher)
+        sink.outputs += vss_outputs(args, config.vehicle_id, publisher)
         try:
             runner.run()
         except SourceError as exc:
@@ -112,6 +122,26 @@ def run(args: argparse.Namespace) -> int:
         file=sys.stderr,
     )
     return 0
+
+
+def vss_outputs(args: argparse.Namespace, vehicle_id: str, publisher: ZenohPublisher) -> list:
+    """The VSS signals on the publisher's zenoh session and, with --kuksa, to a databroker."""
+    outputs: list = [
+        VssZenohPublisher(publisher.session, args.vss_prefix.format(vehicle_id=vehicle_id))
+    ]
+    if args.kuksa:
+        from packtherm.drivers.kuksa_sink import KuksaPublisher
+        from packtherm.service.extras import require
+
+        require("kuksa-client")
+        host, _, port = args.kuksa.rpartition(":")
+        if not host or not port.isdigit():
+            raise UserError(
+                f"--kuksa: expected HOST:PORT, e.g. 127.0.0.1:55555, got {args.kuksa!r}"
+            )
+        datatypes = {s.path: s.datatype for s in SIGNALS}
+        outputs.append(KuksaPublisher(host, int(port), datatypes).open())
+    return outputs
 
 
 def open_publisher(publisher: ZenohPublisher) -> None:
