@@ -43,7 +43,7 @@ def test_each_make_target_installs_only_what_it_needs_from_the_lock():
         assert ".installed-test" in prereq, target
     _, test = _recipe("$(VENV)/.installed-test")
     assert any('-c $(LOCK) -e ".[$(EXTRAS)]"' in line for line in test), test
-    assert re.search(r"^EXTRAS := dev,reference,train,mf4$", MAKEFILE, re.M)
+    assert re.search(r"^EXTRAS := dev,reference,train,mf4,dashboard,kuksa$", MAKEFILE, re.M)
     assert re.search(r"^LOCK := constraints.txt$", MAKEFILE, re.M)
     assert "train" not in "".join(base)  # the demo needs no torch
     _, latest = _recipe("test-latest")  # drift: the newest versions, without the lock
