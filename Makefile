@@ -8,8 +8,8 @@ LOCK := constraints.txt
 EXTRAS := dev,reference,train,mf4,dashboard,kuksa
 FAST := not physics and not vm and not slow
 
-.PHONY: demo tour test test-fast test-latest lock bench vm-deps wheel-check training-data \
-	forecast-model clean
+.PHONY: demo tour test test-fast test-latest typecheck lock bench vm-deps wheel-check \
+	training-data forecast-model clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -24,6 +24,10 @@ $(VENV)/.installed-base: pyproject.toml setup.py $(LOCK) | $(PY)
 $(VENV)/.installed-test: pyproject.toml setup.py $(LOCK) | $(PY)
 	$(VENV)/bin/pip install --quiet -c $(LOCK) -e ".[$(EXTRAS)]"
 	touch $@
+
+# mypy over the package as it installs (tools/typecheck.sh links the folders into place)
+typecheck: $(VENV)/.installed-test
+	bash tools/typecheck.sh $(CURDIR)/$(PY)
 
 # Refresh the lock: the newest versions pyproject.toml's ranges allow today, resolved by
 # pip-tools for this Python and platform. Then run `make test` and commit constraints.txt.

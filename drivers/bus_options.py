@@ -27,7 +27,7 @@ RESERVED = frozenset({"interface", "channel", "can_filters"})
 
 def _parameters(cls: type) -> set[str]:
     try:
-        params = inspect.signature(cls.__init__).parameters.values()
+        params = inspect.signature(cls).parameters.values()  # the constructor's
     except (TypeError, ValueError):
         return set()
     kinds = (inspect.Parameter.VAR_POSITIONAL, inspect.Parameter.VAR_KEYWORD)

@@ -110,12 +110,13 @@ class Decoder:
             message = by_name[spec.message]
             key = frame_key(message.frame_id, message.is_extended_frame)
             messages[key] = message
+            assert spec.min is not None and spec.max is not None  # check_against_dbc set them
             grouped.setdefault(key, []).append(
                 (spec.signal, inputs.index(name), spec.scale, spec.offset, spec.min, spec.max)
             )
         # key -> (decode, payload length, ((signal, input index, scale, offset, lo, hi), ...),
         #         {payload bytes: decoded values})
-        self._entries = {
+        self._entries: dict[int, tuple[Any, int, tuple[Any, ...], dict[bytes, Any]]] = {
             k: (messages[k].decode_simple, messages[k].length, tuple(v), {})
             for k, v in grouped.items()
         }

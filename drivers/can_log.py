@@ -137,6 +137,7 @@ def write_can_log(
 ) -> int:
     """Write the drive as a CAN log (format by suffix, e.g. `.log`, `.log.gz`); frames written."""
     db = cantools.database.load_file(str(dbc_path))
+    assert isinstance(db, cantools.database.can.Database), dbc_path  # a DBC, not a CDD
     frames = encode_frames(drive_table, db, signal_columns, channel, start_unix_s)
     n = 0
     with can.Logger(str(out_path)) as writer:

@@ -179,7 +179,7 @@ class LogSource(Closable):
             # a corrupt byte then spoils its line only, not the decoder's whole chunk
             text.reconfigure(errors="replace")
             self._lines = _CountedLines(text)
-            self._reader.file = self._lines
+            self._reader.file = self._lines  # type: ignore[attr-defined]  # a text reader's
         return self._reader
 
     def _stop_reader(self) -> None:
@@ -298,6 +298,8 @@ class LogSource(Closable):
         return f"{head} ({count} unreadable line{s}; first at line {first[0]}: {_shown(first[1])})"
 
     def _paced(self, frames: Iterator[Frame]) -> Iterator[Frame]:
+        speed = self._speed
+        assert speed is not None  # paced only at a speed
         start = time.perf_counter()
         t0: float | None = None
         prev = 0.0
@@ -312,7 +314,7 @@ class LogSource(Closable):
             if gap > self._max_gap_s:
                 skipped += gap - self._max_gap_s
             prev = max(prev, ts)
-            due = start + (ts - t0 - skipped) / self._speed
+            due = start + (ts - t0 - skipped) / speed
             delay = due - time.perf_counter()
             if delay > 0 and self._closed.wait(delay):
                 return

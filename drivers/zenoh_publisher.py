@@ -71,7 +71,9 @@ class ZenohPublisher:
                 key_of(self.vehicle_id, kind),
                 encoding=zenoh.Encoding.APPLICATION_JSON,
                 cache=CacheConfig(max_samples=CACHE_SAMPLES),
-                sample_miss_detection=MissDetectionConfig(heartbeat=HEARTBEAT_S),
+                sample_miss_detection=MissDetectionConfig(
+                    heartbeat=HEARTBEAT_S, sporadic_heartbeat=None
+                ),
                 publisher_detection=True,
             )
         self._token = self._session.liveliness().declare_token(alive_key(self.vehicle_id))

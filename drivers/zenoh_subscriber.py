@@ -47,7 +47,7 @@ class ZenohSubscriber:
             self.key,
             self._on_sample,
             history=HistoryConfig(detect_late_publishers=True, max_samples=CACHE_SAMPLES),
-            recovery=RecoveryConfig(heartbeat=True),
+            recovery=RecoveryConfig(periodic_queries=None, heartbeat=True),
             subscriber_detection=True,
         )
         self._sub.sample_miss_listener(self._on_miss)

@@ -12,10 +12,9 @@ result can still be flagged.
 from __future__ import annotations
 
 from bisect import bisect_right
-from collections.abc import Sequence
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 
 def _locate(axis: list[float], x: float) -> tuple[int, float, bool]:
@@ -43,7 +42,7 @@ class Bilinear:
     An axis of length 1 is allowed (the value is constant along it).
     """
 
-    def __init__(self, x: Sequence[float], y: Sequence[float], values: NDArray[np.float64]):
+    def __init__(self, x: ArrayLike, y: ArrayLike, values: NDArray[np.float64]):
         self.x = np.asarray(x, dtype=float)
         self.y = np.asarray(y, dtype=float)
         v = np.asarray(values, dtype=float)
@@ -129,20 +128,20 @@ class Trilinear:
 
     def __init__(
         self,
-        x: Sequence[float],
-        y: Sequence[float],
-        z: Sequence[float],
+        x: ArrayLike,
+        y: ArrayLike,
+        z: ArrayLike,
         values: NDArray[np.float64],
     ):
         v = np.asarray(values, dtype=float)
-        z = np.asarray(z, dtype=float)
-        if len(z) == 1:
-            z = np.array([z[0], z[0] + 1.0])
+        zs = np.asarray(z, dtype=float)
+        if len(zs) == 1:
+            zs = np.array([zs[0], zs[0] + 1.0])
             v = np.concatenate([v, v], axis=2)
-        self.z = z
-        self._z = z.tolist()
+        self.z = zs
+        self._z = zs.tolist()
         # One bilinear interpolator per z level; z is then interpolated linearly.
-        self._planes = [Bilinear(x, y, v[:, :, m, :]) for m in range(len(z))]
+        self._planes = [Bilinear(x, y, v[:, :, m, :]) for m in range(len(zs))]
         self.x, self.y = self._planes[0].x, self._planes[0].y
         self.k = v.shape[3]
 

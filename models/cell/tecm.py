@@ -266,6 +266,7 @@ class Tecm:
         cell = self.cell
         scale = np.asarray(r_scale, dtype=float)
         ua, ub = np.asarray(u_rc1_v, dtype=float), np.asarray(u_rc2_v, dtype=float)
+        docv: NDArray[np.float64] | float
         if params_at is None:
             params, r0_end, flags = cell.rc_step_at_many(
                 soc, temp0 - KELVIN, np.full(n, math.sqrt(ms)), np.full(n, abs(i1))
@@ -279,7 +280,7 @@ class Tecm:
             (r0, r1, r2, c1, c2), r0_end, flag = cell.rc_step_at(
                 params_at[0], params_at[1] - KELVIN, math.sqrt(ms), abs(i1)
             )
-            docv = cell.docv_dt_at(params_at[0])
+            docv = cell.docv_dt_at(params_at[0])  # one value for all N states
             flags = np.full(n, flag, dtype=np.int64)
             u1, sq1 = rc_step_scaled(ua, i0, i1, r1, c1, dt_s, scale)
             u2, sq2 = rc_step_scaled(ub, i0, i1, r2, c2, dt_s, scale)

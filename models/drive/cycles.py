@@ -119,7 +119,8 @@ class BusRoute:
 
 def _positions(rng: np.random.Generator, start: float, end: float, spacing: float) -> list[float]:
     """Points along [start, end) with spacing uniformly 0.6-1.4 x the mean."""
-    out, x = [], start
+    out: list[float] = []
+    x = start
     while True:
         x += spacing * rng.uniform(0.6, 1.4)
         if x >= end - 0.3 * spacing:

@@ -36,7 +36,8 @@ SUBSTEPS = 10
 
 
 class Planner(Protocol):
-    charging: bool
+    @property
+    def charging(self) -> bool: ...
 
     def target(self, t: float, s: float, v: float, dt: float) -> tuple[float, float]: ...
 

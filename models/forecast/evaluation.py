@@ -58,6 +58,7 @@ class TruthStart:
 
     def tecm_state(self, n: int) -> TecmState:
         t = self._traj
+        assert t.current_a is not None  # a simulate() profile carries its current
         return TecmState(
             float(t.soc[n]),
             float(t.u_rc1_v[n]),

@@ -196,7 +196,8 @@ def _rc_result(axes: GridAxes, current_dependence: str) -> tuple[RcResult, list[
     whose branches were swapped."""
     tables, filled_nodes = rc_tables(axes)
     swapped = order_branches(tables, axes)
-    bv, bv_residual = ({}, {})
+    bv: dict[str, Any] = {}
+    bv_residual: dict[str, Any] = {}
     if current_dependence == "butler_volmer":
         bv, bv_residual = butler_volmer_tables(axes, tables)
     return RcResult(tables, filled_nodes, bv, bv_residual), swapped

@@ -297,5 +297,6 @@ def _relax_guess(tr: NDArray, vr: NDArray, s: FitSettings, tau2_max: float):
         sol = least_squares(res, x0, bounds=(lo, hi), x_scale=[1e-3, 1e-3, 1e-3, 1.0, 1.0])
         if best is None or sol.cost < best.cost:
             best = sol
+    assert best is not None  # three starts were tried
     ocv0, a1, a2, tau1, rho = best.x
     return np.array([ocv0, a1, a2, tau1, min(tau1 * rho, tau2_max)])

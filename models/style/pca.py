@@ -81,7 +81,7 @@ def principal_components(data: ArrayLike, variables: Sequence[str]) -> PcaResult
     """PCA, Kaiser count, KMO and Bartlett's test of the rows of `data` (module docstring)."""
     x = _check_data(data, variables)
     n, p = x.shape
-    r = np.corrcoef(x, rowvar=False)
+    r = np.atleast_2d(np.corrcoef(x, rowvar=False))  # (p, p): corrcoef's type says it may be scalar
     values, vectors = np.linalg.eigh(r)
     values, vectors = values[::-1], vectors[:, ::-1]
     _check_nonsingular(values, vectors, variables)

@@ -128,11 +128,8 @@ def _demo(args: argparse.Namespace, out: Path, precool: PrecoolSettings) -> int:
 
 
 def _duration_s(path: Path) -> float:
-    first = last = None
-    for msg in can.LogReader(str(path)):
-        first = msg.timestamp if first is None else first
-        last = msg.timestamp
-    return float(last - first) if first is not None else 0.0
+    stamps = [msg.timestamp for msg in can.LogReader(str(path))]
+    return float(stamps[-1] - stamps[0]) if stamps else 0.0
 
 
 def _replay(path: Path, channel: str, speed: float) -> None:

@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
         with tqdm(desc=d.name, unit=" origin", disable=args.quiet, leave=False) as bar:
             run_d = evaluate_drive(
                 d, fcs, scenarios, TruthStart(d, cell), horizon, args.every, args.first,
-                progress=lambda _j, bar=bar: bar.update(1),
+                progress=lambda _j: bar.update(1),
             )  # fmt: skip
         if not len(run_d.origins):
             raise UserError(

@@ -103,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--soc-lag-s must be a number of seconds >= 0, got {args.soc_lag_s:g}")
     t0 = time.perf_counter()
     base = load_cell_parameters(args.base or bundled(DEFAULT_CELL))
-    logs, ocv_tests = [], []
+    logs: list[HppcLog] = []
+    ocv_tests: list[HppcLog] = []
     for paths, into in ((args.hppc, logs), (args.ocv_test, ocv_tests)):
         for path in paths:
             try:

@@ -16,7 +16,7 @@ import json
 import queue
 import sys
 import time
-from typing import Any, TextIO
+from typing import Any, Protocol, TextIO
 
 from packtherm.drivers.zenoh_publisher import KINDS
 from packtherm.drivers.zenoh_session import (
@@ -157,10 +157,17 @@ class Status:
         print(f"packtherm listen: {text}", file=self.out, flush=True)
 
 
+class TextOut(Protocol):
+    """Where the table's lines go: a text stream, or one that writes above a progress bar."""
+
+    def write(self, text: str, /) -> object: ...
+    def flush(self) -> object: ...
+
+
 class TableView:
     """Joins each vehicle's forecast with its latest advice into one line per forecast."""
 
-    def __init__(self, out: TextIO) -> None:
+    def __init__(self, out: TextOut) -> None:
         self.out = out
         self.advice: dict[str, dict[str, Any]] = {}
 

@@ -13,6 +13,7 @@ import json
 import math
 import sys
 from pathlib import Path
+from typing import Any
 
 from tqdm import tqdm
 
@@ -115,7 +116,7 @@ def run(args: argparse.Namespace) -> int:
             route_scale=args.route_scale, charging_s=args.charging,
             charge_c_rate=args.charge_rate, progress=lambda t: bar.update(1),
         )  # fmt: skip
-    table = dict(result.table, district=districts)  # "" on the NEDC
+    table: dict[str, Any] = dict(result.table, district=districts)  # "" on the NEDC
     write_drive_log(out / "drive.csv", table)
     frames = write_can_log(table, dbc, out / "can.log")
     title = (

@@ -185,7 +185,8 @@ def _feature_rows(
             if labels is None:
                 per = {WHOLE_DRIVE: behaviour_features(speed, accel, settings)}
             else:
-                per = segment_features(speed, accel, np.asarray(labels), settings)
+                by_label = segment_features(speed, accel, np.asarray(labels), settings)
+                per = {str(label): feats for label, feats in by_label.items()}
         except FeatureError as exc:
             raise UserError(f"driver {name}: {exc}") from None
         for district, feats in per.items():

@@ -123,9 +123,9 @@ def health(p: dict[str, Any], vehicle: str) -> dict[str, Any]:
     if not isinstance(stale, list) or not all(isinstance(s, str) for s in stale):
         raise RejectedError("stale_inputs is not a list of names")
     est = p.get("estimator")
-    counters = est.get("counters") if isinstance(est, dict) else None
-    if not isinstance(counters, dict):
+    if not isinstance(est, dict) or not isinstance(est.get("counters"), dict):
         raise RejectedError("estimator.counters is missing")
+    counters = est["counters"]
     count = lambda name: integer(counters, name, null=True) or 0  # noqa: E731
     return {
         **_head(p, vehicle, "health"),

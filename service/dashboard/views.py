@@ -28,7 +28,7 @@ def row(v: Vehicle, now_s: float, stale_after_s: float) -> dict[str, Any]:
         "sigma_k": est["sigma_k"] if est else None,
     }
     scenario = _advised_scenario(fc, adv)
-    if scenario is not None:
+    if fc is not None and scenario is not None:
         temps = scenario["temps_c"]
         out.update(
             scenario=scenario["scenario"],

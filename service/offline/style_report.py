@@ -376,7 +376,7 @@ def _spread_labels(fig: Figure, ax, texts: list, rounds: int = 200) -> None:
     """Nudge text labels apart until no two of their boxes overlap (a few rounds of pairwise
     pushes along the line between their centres, in display space)."""
     fig.canvas.draw()  # lay out first: the boxes are measured where they will be drawn
-    renderer = fig.canvas.get_renderer()
+    renderer = fig.canvas.get_renderer()  # type: ignore[attr-defined]  # Agg's, after draw()
     to_data = ax.transData.inverted()
     for _ in range(rounds):
         boxes = [t.get_window_extent(renderer).expanded(1.08, 1.25) for t in texts]

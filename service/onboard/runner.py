@@ -179,6 +179,7 @@ class Runner:
         if self.frame_source is not None:
             self._source = self.frame_source
         else:
+            assert self.log_path is not None  # the frames' clock: a log or a frame source
             self._source = LogSource(self.log_path, speed=None if self.speed == 0 else self.speed)
         feed, take = self.decoder.feed, self.sampler.take
         with self._source as source:
@@ -253,8 +254,8 @@ class Runner:
             if gap > MAX_TICKED_GAP_S:
                 ticks.append((s, float(gap)))
             else:
-                for j in range(1, gap):
-                    ticks.append((self._stale_at(self._last_k + j), 1.0))
+                for j in range(1, gap):  # gap > 1 only after a first sample set _last_k
+                    ticks.append((self._stale_at((self._last_k or 0) + j), 1.0))
                     self.stats.gap_ticks += 1
                 ticks.append((s, 1.0))
             if s.elapsed_s >= 0:  # a synthesised stale tick is not on the frames' grid

@@ -150,6 +150,7 @@ class Sampler:
             value.append(held[i] if ok else math.nan)
         rms = self._rms if self._current >= 0 and was_valid[self._current] else math.nan
         arrays = np.array(value), np.array(age), np.array(was_valid)
+        assert self._origin is not None  # set by the first advance(), before any window closes
         self._closed.append(Sample(self._origin + self._k, self._k, *arrays, rms))
         return any(was_valid)
 
