@@ -6,7 +6,7 @@ aggressive bus route on a 160S5P pack (cells -2.6C..+4.7C) at 15 C insulated and
 cooled, and the NEDC at 15 C. Targets per drive, the protocol-variant ones
 (`PROTOCOL_TARGETS_V`): cell voltage MAE <= 1.5 mV, RMSE <= 2 mV, max <= 10 mV; temperature
 max error <= max(0.3 K, 5 % of the rise). The whole bench (`bench/bench_accuracy.py`,
-eleven drives, seven protocols) is in the README.
+eleven drives, seven protocols) is in docs/results.md.
 """
 
 from __future__ import annotations

@@ -114,18 +114,19 @@ def test_missing_can_utils_is_a_reason_to_skip(monkeypatch, tool):
     assert reason is not None and tool in reason and "can-utils" in reason
 
 
-def test_the_readme_says_how_to_read_mf4_and_the_extra_exists():
+def test_the_docs_say_how_to_read_mf4_and_the_extra_exists():
     pyproject = (ROOT / "pyproject.toml").read_text()
     assert re.search(r'^mf4 = \["python-can\[mf4\]', pyproject, re.M)
-    assert 'pip install ".[mf4]"' in README and "packtherm[mf4]" in README
+    usage = (ROOT / "docs" / "usage.md").read_text()
+    assert 'pip install ".[mf4]"' in README and "packtherm[mf4]" in usage
 
 
-def test_the_readme_gives_the_columns_of_both_csv_formats():
+def test_the_formats_page_gives_the_columns_of_both_csv_formats():
     from packtherm.drivers.csv_log import DRIVE_COLUMNS, DRIVE_TEXT_COLUMNS
     from packtherm.models.protocols.hppc_log import HPPC_COLUMNS
 
-    start = README.index("### CSV formats")
-    section = README[start : README.index("\n### ", start + 1)]
+    formats = (ROOT / "docs" / "formats.md").read_text()
+    section = formats[: formats.index("\n## Cell parameters")]
     drive, hppc = section.split("**HPPC log**")
     for column in (*DRIVE_COLUMNS, *DRIVE_TEXT_COLUMNS):
         assert f"| `{column}` |" in drive, column

@@ -28,7 +28,7 @@ def test_the_tour_runs_and_calls_its_validation_a_self_consistency_check(tmp_pat
     label = out.index("== self-consistency check")
     mae = out.index("voltage MAE")
     assert label < mae and "not the model's accuracy" in out[label:mae]
-    assert "'Accuracy and speed'" in out[label:mae]
-    assert "## Accuracy and speed" in (ROOT / "README.md").read_text()  # what it points to
+    assert "docs/results.md" in out[label:mae]
+    assert (ROOT / "docs" / "results.md").is_file()  # what it points to
     for path in ("samples.csv", "validate/report.json", "simulate/drive.csv", "styles/biplot.png"):
         assert (tmp_path / "tour" / path).is_file(), path

@@ -14,13 +14,16 @@ from test_styles_cli import _drive, _write_with_districts
 from packtherm.deploy import bundled
 from packtherm.service.cli import main
 
-README = Path(__file__).resolve().parents[1] / "README.md"
+ROOT = Path(__file__).resolve().parents[1]
+README = ROOT / "README.md"
+USAGE = ROOT / "docs" / "usage.md"
 
 
 def _section(title: str) -> str:
-    text = README.read_text()
-    start = text.index(f"### {title}")
-    end = text.find("\n### ", start + 1)
+    """A section of docs/usage.md (the commands' page)."""
+    text = USAGE.read_text()
+    start = text.index(f"## {title}")
+    end = text.find("\n## ", start + 1)
     return text[start : end if end > 0 else None]
 
 

@@ -129,8 +129,9 @@ def test_a_fleet_behind_one_router(tmp_path, log_120s):
 
 def test_the_service_keeps_publishing_while_its_subscriber_restarts(tmp_path, log_120s):
     endpoint = f"tcp/127.0.0.1:{free_port()}"
-    run = service(log_120s, endpoint, "--no-state", speed="5")
-    first = start_subscriber(endpoint, "vehicle/bus-001/bms/thermal/forecast", 5.0)
+    run = service(log_120s, endpoint, "--no-state", speed="5")  # a 24 s replay
+    # 8 s: the service may take several seconds to start on a loaded machine
+    first = start_subscriber(endpoint, "vehicle/bus-001/bms/thermal/forecast", 8.0)
     _, a = read_subscriber(first)
     time.sleep(2.0)  # nobody listening: the service goes on
     second = start_subscriber(endpoint, "vehicle/bus-001/bms/thermal/forecast", 5.0)
