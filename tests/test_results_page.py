@@ -1,5 +1,5 @@
 """docs/results.md is what tools/results_page.py makes of the committed bench JSON, every
-figure on it comes from a JSON, and a missing JSON leaves one line. Standard library only:
+figure on it comes from a JSON, and a missing JSON leaves one line. No packtherm import:
 the script is loaded from this checkout's tools/."""
 
 from __future__ import annotations
@@ -9,6 +9,8 @@ import json
 import shutil
 import sys
 from pathlib import Path
+
+import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "bench" / "results"
@@ -99,3 +101,11 @@ def test_check_names_the_stale_files(tmp_path):
     unmarked = tmp_path / "README-plain.md"
     unmarked.write_text("# no markers\n")
     assert unmarked not in page.expected(results, out, unmarked)
+
+
+def test_a_json_of_another_format_stops_with_one_line(tmp_path):
+    results = tmp_path / "results"
+    results.mkdir()
+    (results / "tecm.json").write_text(json.dumps({"profile": "1 h"}))
+    with pytest.raises(SystemExit, match=r"^bench/results/tecm\.json: not what"):
+        page.render_page(results)

@@ -21,6 +21,7 @@ import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypeVar
 
 from results_sections import accuracy, estimator, forecast, service, speed
 from results_sections.fmt import Json, Row, blocks, table
@@ -31,6 +32,7 @@ PAGE = ROOT / "docs" / "results.md"
 README = ROOT / "README.md"
 START, END = "<!-- headline:start -->", "<!-- headline:end -->"
 WRITE = "python tools/results_page.py --write"
+Part = TypeVar("Part", str, list[Row])
 
 
 @dataclass(frozen=True)
@@ -77,15 +79,20 @@ def missing(section: Section) -> str:
     return f"_{section.title}: left out, `bench/results/{section.source}` is missing._"
 
 
-def render(section: Section, data: Json) -> str:
-    """A section's heading, source and body; a JSON it cannot read stops with one line."""
+def read(section: Section, part: Callable[[Json], Part], data: Json) -> Part:
+    """`part` of the section made from its JSON; a JSON it cannot read stops with one line."""
     try:
-        body = section.body(data)
+        return part(data)
     except (KeyError, IndexError, TypeError, ValueError) as exc:
         raise SystemExit(
             f"bench/results/{section.source}: not what section '{section.title}' reads "
             f"({type(exc).__name__}: {exc})"
         ) from exc
+
+
+def render(section: Section, data: Json) -> str:
+    """A section's heading, source and body."""
+    body = read(section, section.body, data)
     return blocks(f"## {section.title}", f"_From `bench/results/{section.source}`._", body)
 
 
@@ -119,7 +126,7 @@ def render_headline(results: Path = RESULTS) -> str:
         if s.headline is None or data is None:
             continue
         link = f"[{s.title}](docs/results.md#{anchor(s.title)})"
-        rows += [[*row, link] for row in s.headline(data)]
+        rows += [[*row, link] for row in read(s, s.headline, data)]
     return table(["", "measured", "target", "holds", "details"], rows)
 
 
@@ -166,6 +173,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(render_page(), end="")
         return 0
     files = expected(RESULTS, PAGE, README)
+    if args.write and README not in files:
+        print(f"{shown(README)} has no {START} ... {END} markers: left alone")
     old = stale(files)
     for path in old:
         if args.write:

@@ -145,7 +145,7 @@ def protocols(data: Json) -> str:
     """Section: every HPPC protocol variant's identified cell on the reference drives."""
     variants = data["variants"]
     on_target = [r["pass"] for v in variants.values() for r in v["drives"].values()]
-    processes = {v["identify_timing"].get("processes") for v in variants.values()}
+    processes = sorted({str(v["identify_timing"].get("processes", "-")) for v in variants.values()})
     caption = (
         f"`python bench/bench_accuracy.py`: `identify` as of the run on {len(variants)} HPPC "
         "protocols (`models/protocols/hppc_variants.py`, listed below), each run on the physics "
@@ -153,7 +153,7 @@ def protocols(data: Json) -> str:
         f"identified cell on the same {len(data['drives_about'])} reference drives. `held-out` "
         f"was kept out of every choice. Targets: {voltage_targets(data['targets'])}; "
         f"{MISSED_RULE}. Worst drive per metric; identify [s] is identify's own time for the "
-        f"{len(data['ambients_c'])} logs ({'/'.join(str(p) for p in sorted(processes, key=str))} "
+        f"{len(data['ambients_c'])} logs ({'/'.join(processes)} "
         "processes). "
         f"Drives on target over all protocols: {share(on_target)}."
     )

@@ -56,13 +56,17 @@ def case_table(drives: Json) -> str:
     )
 
 
+def flickers(drive: Json) -> str:
+    """How often the noisy sensor's reading flickered on a drive."""
+    return str(drive.get("noisy_nominal", {}).get("counters", {}).get("flickers", "-"))
+
+
 def drive_table(drives: Json) -> str:
     """Per drive: pack, cooling, ambient, length, peak load, the learned resistance ratio."""
     rows = [
         [name, f"{r['pack']}, {g(r['cooling_w_per_k'])}", g(r["ambient_c"]),
          num(r["duration_s"] / 60, 0), num(r["peak_c_rate"], 1),
-         percent(r["r_ratio_max_dev"], 2), str(r.get("noisy_nominal", {}).get("counters", {})
-                                               .get("flickers", "-"))]
+         percent(r["r_ratio_max_dev"], 2), flickers(r)]
         for name, r in drives.items()
     ]  # fmt: skip
     head = [
