@@ -85,7 +85,8 @@ def test_estimator_section_ignores_fields_it_does_not_know(tmp_path):
 
 def test_headline_goes_between_the_markers_only():
     readme = f"intro\n{page.START}\nold table\n{page.END}\nrest\n"
-    assert page.embed(readme, "| new |") == f"intro\n{page.START}\n| new |\n{page.END}\nrest\n"
+    want = f"intro\n{page.START}\n\n| new |\n\n{page.END}\nrest\n"
+    assert page.embed(readme, "| new |") == want
     assert page.embed("a README without markers\n", "| new |") is None
 
 

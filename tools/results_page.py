@@ -131,12 +131,13 @@ def render_headline(results: Path = RESULTS) -> str:
 
 
 def embed(readme: str, headline: str) -> str | None:
-    """README text with `headline` between the markers; None if it has no markers."""
+    """README text with `headline` between the markers (blank lines around it, so that the
+    table renders as one); None if it has no markers."""
     start = readme.find(START)
     end = readme.find(END, start)
     if start < 0 or end < 0:
         return None
-    return f"{readme[: start + len(START)]}\n{headline}\n{readme[end:]}"
+    return f"{readme[: start + len(START)]}\n\n{headline}\n\n{readme[end:]}"
 
 
 def expected(results: Path, page: Path, readme: Path) -> dict[Path, str]:
