@@ -43,7 +43,7 @@ from packtherm.service.onboard.config import load_config
 from packtherm.service.onboard.runner import Runner
 
 DEMO_LIMIT_C = 27.0
-SHOW_EVERY_S = 60  # one listen line per minute of the trip, and every pre-cool switch
+SHOW_EVERY_S = 300  # one listen line per five minutes of the trip, and every pre-cool switch
 
 
 def configure(p: argparse.ArgumentParser) -> None:
