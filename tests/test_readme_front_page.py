@@ -59,5 +59,7 @@ def test_the_readme_quotes_what_the_demo_prints(tmp_path):
     assert proc.returncode == 0, proc.stderr
     printed = _masked(proc.stdout.splitlines())
     quoted = _masked(_quoted_demo())
-    assert quoted == printed, "README's demo block should be:\n" + "\n".join(proc.stdout.splitlines())
+    assert quoted == printed, "README's demo block should be:\n" + "\n".join(
+        proc.stdout.splitlines()
+    )
     assert (tmp_path / "demo" / "demo.png").is_file()

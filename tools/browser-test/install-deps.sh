@@ -7,22 +7,4 @@ set -euo pipefail
 
 packages=(chromium chromium-driver)
 
-missing=()
-for pkg in "${packages[@]}"; do
-    if ! dpkg-query -W -f='${Status}' "$pkg" 2>/dev/null | grep -q 'install ok installed'; then
-        missing+=("$pkg")
-    fi
-done
-if [ "${#missing[@]}" -eq 0 ]; then
-    echo "browser test dependencies already installed: ${packages[*]}"
-    exit 0
-fi
-
-as_root=()
-if [ "$(id -u)" -ne 0 ]; then
-    as_root=(sudo)
-fi
-echo "installing: ${missing[*]}"
-"${as_root[@]}" env DEBIAN_FRONTEND=noninteractive apt-get update -q
-"${as_root[@]}" env DEBIAN_FRONTEND=noninteractive apt-get install -y -q \
-    --no-install-recommends "${missing[@]}"
+exec bash "$(dirname "$0")/../apt-install.sh" "browser test dependencies" "${packages[@]}"
