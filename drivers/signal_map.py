@@ -26,6 +26,7 @@ the value it rejects, once, in one line.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
@@ -41,6 +42,13 @@ CAN_KEYS = ("interface", "channel", "dbc")  # and the python-can options of the 
 SIGNAL_KEYS = ("message", "signal", "scale", "offset", "min", "max", "sample")
 SAMPLER_KEYS = ("stale_after_s",)
 DEFAULT_STALE_AFTER_S = 2.0
+# a vehicle id is one chunk of the zenoh keys `vehicle/{id}/...` and the state file's name:
+# a '/' would split the key, '*', '$', '?', '#' widen it, a leading '@' hides it from '**'
+VEHICLE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]{0,63}")
+VEHICLE_ID_RULE = (
+    "must be 1-64 letters, digits, '-', '_' or '.', starting with a letter or digit "
+    "(it is a chunk of the zenoh keys vehicle/{id}/... and names the state file)"
+)
 
 
 class SignalMapError(ValueError):
@@ -88,6 +96,8 @@ def parse_can_config(doc: Any, path: Path) -> CanConfig:
     """Validate a parsed config document; `path` names it in errors and anchors `can.dbc`."""
     f = Fields(doc, SignalMapError, str(path))
     vehicle_id = f.text("vehicle_id")
+    if not VEHICLE_ID.fullmatch(vehicle_id):
+        raise f.fail("vehicle_id", f"{VEHICLE_ID_RULE}, got {vehicle_id!r}")
     can_doc = f.section("can")
     options = dict(can_doc.doc)
     interface = options.pop("interface", None)

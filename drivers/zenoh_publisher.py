@@ -8,18 +8,22 @@ liveliness token `vehicle/{vehicle_id}/bms/thermal/alive` exists while the servi
 
 A put that fails is counted and the service goes on: a subscriber or a router that went
 away must not stop the vehicle's loop. A peer that restarts reconnects by itself (zenoh).
+A session that cannot be opened yet (its port in use, no router for a client) can be
+opened in the background (`open_in_background`): until it is, puts are counted as
+`unpublished` and return False, and the caller's loop goes on.
 """
 
 from __future__ import annotations
 
 import contextlib
 import logging
-from collections.abc import Iterable
+import threading
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import orjson
 
-from .zenoh_session import ZenohSettings, open_session
+from .zenoh_session import ZenohSettings, ZenohUnavailableError, open_session
 
 log = logging.getLogger("packtherm.zenoh")
 
@@ -56,18 +60,23 @@ class ZenohPublisher:
         self.kinds = tuple(kinds)
         self.sent = dict.fromkeys(self.kinds, 0)
         self.failed = dict.fromkeys(self.kinds, 0)
+        self.unpublished = dict.fromkeys(self.kinds, 0)  # put before the session was open
+        self.open_failures = 0  # background attempts that found the network not there
         self._session: Any = None
         self._publishers: dict[str, Any] = {}
         self._token: Any = None
+        self._closing = threading.Event()
+        self._opener: threading.Thread | None = None
 
     def open(self) -> ZenohPublisher:
         import zenoh
         from zenoh.ext import CacheConfig, MissDetectionConfig, declare_advanced_publisher
 
-        self._session = open_session(self.settings)
+        session = open_session(self.settings)
+        publishers = {}
         for kind in self.kinds:
-            self._publishers[kind] = declare_advanced_publisher(
-                self._session,
+            publishers[kind] = declare_advanced_publisher(
+                session,
                 key_of(self.vehicle_id, kind),
                 encoding=zenoh.Encoding.APPLICATION_JSON,
                 cache=CacheConfig(max_samples=CACHE_SAMPLES),
@@ -76,8 +85,50 @@ class ZenohPublisher:
                 ),
                 publisher_detection=True,
             )
-        self._token = self._session.liveliness().declare_token(alive_key(self.vehicle_id))
+        self._token = session.liveliness().declare_token(alive_key(self.vehicle_id))
+        self._session = session
+        self._publishers = publishers  # last: a put from another thread sees all or none
         return self
+
+    def open_in_background(
+        self, delays: Iterable[float], on_open: Callable[[ZenohPublisher], None] | None = None
+    ) -> None:
+        """Try `open` again after each delay, in a thread, until it works (then `on_open`)
+        or `close`; each attempt that finds the network not there is counted."""
+
+        def attempts() -> None:
+            for delay in delays:
+                if self._closing.wait(delay):
+                    return
+                try:
+                    self.open()
+                except ZenohUnavailableError as exc:
+                    self.open_failures += 1
+                    log.debug("zenoh still unavailable: %s", exc)
+                    continue
+                except Exception as exc:  # a config error here was not one at the first try
+                    log.error("zenoh: giving up opening the session: %s", exc)
+                    return
+                log.warning(
+                    "zenoh: session open after %d more attempt(s); publishing",
+                    self.open_failures + 1,
+                )
+                if on_open is not None:
+                    on_open(self)
+                return
+
+        self._opener = threading.Thread(target=attempts, name="zenoh-open", daemon=True)
+        self._opener.start()
+
+    @property
+    def connected(self) -> bool:
+        """The session is open (it may still have no route to anyone)."""
+        return bool(self._publishers)
+
+    def counters(self) -> dict[str, Any]:
+        """Health view: whether the session is open, and what was not published."""
+        return {"session_open": self.connected, "open_failures": self.open_failures,
+                "unpublished": dict(self.unpublished), "put_failures": dict(self.failed)}  # fmt: skip
 
     @property
     def session(self) -> Any:
@@ -85,9 +136,14 @@ class ZenohPublisher:
         return self._session
 
     def put(self, kind: str, payload: dict[str, Any]) -> bool:
-        """Publish one payload (JSON); False (and counted) if zenoh refused it."""
+        """Publish one payload (JSON); False (and counted) if zenoh refused it or the
+        session is not open yet."""
+        publisher = self._publishers.get(kind)
+        if publisher is None:
+            self.unpublished[kind] += 1
+            return False
         try:
-            self._publishers[kind].put(_encode(payload))
+            publisher.put(_encode(payload))
         except Exception as exc:  # zenoh raises ZError; a closed session raises others
             self.failed[kind] += 1
             if self.failed[kind] == 1:
@@ -97,11 +153,15 @@ class ZenohPublisher:
         return True
 
     def close(self) -> None:
+        self._closing.set()
+        if self._opener is not None:
+            self._opener.join(timeout=10.0)
+            self._opener = None
         for obj in (self._token, *self._publishers.values()):
             if obj is not None:
                 with contextlib.suppress(Exception):  # already gone with a closed session
                     obj.undeclare()
-        self._publishers.clear()
+        self._publishers = {}
         self._token = None
         if self._session is not None:
             self._session.close()

@@ -113,24 +113,26 @@ def test_state_is_saved_and_resumed_and_continues_the_estimate(tmp_path):
     saved = json.loads(r1.state_path.read_text())
     assert saved["schema"] == state_store.SCHEMA and saved["pipeline"]["tick"] == r1.stats.ticks
     r2 = Runner(config, ListSink(), log_path=second, speed=0)
-    assert r2.resume() == "resumed"
+    assert r2.resume().startswith("found, saved at tick")
     r2.run()
+    assert r2.state.resume.reason.startswith("resumed (saved 1 s before the first tick")
     e1 = s1.of("estimate")[-1]
     e2 = r2.sink.of("estimate")[0]
     assert e2["tick"] == e1["tick"] + 1 + r2.stats.gap_ticks  # the tick count goes on
+    assert e2["timestamp_unix_s"] == e1["timestamp_unix_s"] + 1  # and the 1 Hz grid
     assert abs(e2["temp_c"] - e1["temp_c"]) < 0.02 and e2["initialised"]
 
 
 def test_a_corrupt_state_file_is_reported_and_ignored(tmp_path, short_log):
     config = make_config(tmp_path)
-    path = config.state_dir / "state.json"
+    path = config.state_dir / "bus-001.json"
     path.parent.mkdir(parents=True)
-    path.write_text('{"schema": "packtherm.service-state/1", "pipel')
+    path.write_text('{"schema": "packtherm.service-state/2", "pipel')
     runner = Runner(config, ListSink(), log_path=short_log, speed=0)
     assert runner.resume().startswith("corrupt")
     runner.run()
     assert runner.sink.of("forecast") and json.loads(path.read_text())["pipeline"]
-    assert (path.parent / "state.json.corrupt").exists()
+    assert (path.parent / "bus-001.json.corrupt").exists()
     health = runner.sink.of("health")[-1]
     assert health["state"]["resumed"].startswith("corrupt")
 
@@ -250,9 +252,17 @@ def test_running_off_the_cells_grid_is_counted_in_health_logged_once_and_resumed
     assert 14.0 < below["max"] < 16.0  # the log is at ~25 degC
     said = [r.getMessage() for r in caplog.records if "parameter grid" in r.getMessage()]
     assert len(said) == 1 and "below the grid's 40 °C" in said[0]
-    resumed = Runner(config, ListSink(), log_path=short_log, speed=0)
-    assert resumed.resume() == "resumed"
-    assert resumed.health()["grid_excursions"] == runner.pipeline.excursions.to_dict()
+    later = cut_log(short_log.with_name("later.log"), 180.0, 190.0)
+    resumed = Runner(config, ListSink(), log_path=later, speed=0)
+    resumed.resume()
+    resumed.run()
+    assert resumed.state.resume.reason.startswith("resumed")
+    first = runner.pipeline.excursions.to_dict()
+    after = resumed.health()["grid_excursions"]
+    assert (
+        after["samples"] > first["samples"] and after["temp_c"]["grid"] == first["temp_c"]["grid"]
+    )
+    assert after["temp_c"]["below"]["samples"] > below["samples"]  # counted on from the saved
 
 
 def test_on_the_grid_nothing_is_counted(tmp_path, short_log):

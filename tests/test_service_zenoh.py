@@ -162,7 +162,7 @@ def test_kill_9_then_restart_resumes_the_state(tmp_path, log_120s):
     time.sleep(10.0)
     os.kill(run.pid, signal.SIGKILL)
     run.communicate(timeout=10)
-    saved = json.loads((tmp_path / "state" / "state.json").read_text())
+    saved = json.loads((tmp_path / "state" / "bus-001.json").read_text())
     assert saved["pipeline"]["tick"] > 5
     again = service(log_120s, f"tcp/127.0.0.1:{free_port()}", env=env, speed="0")
     _, err = again.communicate(timeout=60)
@@ -179,5 +179,5 @@ def test_sigterm_finishes_the_tick_saves_and_exits_0_within_2_s(tmp_path, log_12
     _, err = run.communicate(timeout=10)
     assert run.returncode == 0, err
     assert time.monotonic() - t0 < 2.0
-    saved = json.loads((tmp_path / "state" / "state.json").read_text())
+    saved = json.loads((tmp_path / "state" / "bus-001.json").read_text())
     assert saved["pipeline"]["tick"] >= 5  # saved on shutdown (the periodic save is 1000 s)

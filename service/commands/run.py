@@ -8,6 +8,14 @@ replays a CAN log in log time instead of reading the bus (X times real time; 0 a
 possible) and stops at its end. Under systemd it sends READY=1 after the first tick and
 WATCHDOG=1 every healthy tick. SIGTERM/SIGINT finish the tick, save the state and exit 0.
 A configuration error is one line and exit status 78 (EX_CONFIG).
+
+When the Zenoh session cannot be opened (its port in use, no router for a client), a live
+service starts anyway: it estimates, saves its state and feeds the watchdog, counts what
+it could not publish, and opens the session in the background as soon as it can (every
+`LIVE_RETRY_S` at most). Exiting instead would lose the vehicle's data while systemd
+restarted it, again and again. A replay has nothing to lose by waiting: its log is still
+there, and the point of it is what it publishes; it tries `OPEN_RETRIES_S`, then exits 75
+(EX_TEMPFAIL) so whoever started it retries later.
 """
 
 from __future__ import annotations
@@ -40,7 +48,8 @@ from packtherm.service.onboard.vss_signals import SIGNALS
 from packtherm.service.onboard.vss_sink import VssSink
 
 log = logging.getLogger("packtherm.service")
-OPEN_RETRIES_S = (1.0, 2.0)  # a busy port or a missing router: tried three times in 3 s
+OPEN_RETRIES_S = (1.0, 2.0)  # a replay's busy port or missing router: three tries in 3 s
+LIVE_RETRY_S = 30.0  # a live service's background attempts back off to this
 
 
 def configure(p: argparse.ArgumentParser) -> None:
@@ -94,7 +103,8 @@ def run(args: argparse.Namespace) -> int:
             log_source = LogSource(args.log, speed=None if args.speed == 0 else args.speed)
         except SourceError as exc:
             raise UserError(str(exc)) from None
-    publisher = ZenohPublisher(config.zenoh, config.vehicle_id)
+    vid = config.vehicle_id
+    publisher = ZenohPublisher(config.zenoh, vid)
     sink = VssSink(publisher, [])
     try:
         runner = Runner(config, sink, frame_source=log_source, save_state=not args.no_state)
@@ -105,8 +115,12 @@ def run(args: argparse.Namespace) -> int:
         s: signal.signal(s, lambda *_: runner.stop()) for s in (signal.SIGTERM, signal.SIGINT)
     }
     try:
-        open_publisher(publisher)
-        sink.outputs += vss_outputs(args, config.vehicle_id, publisher)
+        sink.outputs += kuksa_outputs(args)
+        if args.log:
+            open_publisher(publisher)
+            sink.outputs.append(vss_on_zenoh(args, vid, publisher))
+        else:
+            open_live(publisher, lambda p: sink.outputs.append(vss_on_zenoh(args, vid, p)))
         try:
             runner.run()
         except SourceError as exc:
@@ -119,30 +133,30 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"packtherm run: {st.ticks} ticks, {st.published.get('forecast', 0)} forecasts published, "
         f"{runner.pipeline.advisor.switches} pre-cool switches, {st.overruns} overruns; "
-        f"state {'saved' if st.saves else 'not saved'}",
+        f"state {'saved' if runner.state.saves else 'not saved'}",
         file=sys.stderr,
     )
     return 0
 
 
-def vss_outputs(args: argparse.Namespace, vehicle_id: str, publisher: ZenohPublisher) -> list:
-    """The VSS signals on the publisher's zenoh session and, with --kuksa, to a databroker."""
-    outputs: list = [
-        VssZenohPublisher(publisher.session, args.vss_prefix.format(vehicle_id=vehicle_id))
-    ]
-    if args.kuksa:
-        from packtherm.drivers.kuksa_sink import KuksaPublisher
-        from packtherm.service.extras import require
+def vss_on_zenoh(args: argparse.Namespace, vehicle_id: str, publisher: ZenohPublisher):
+    """The VSS signals on the publisher's (open) zenoh session."""
+    return VssZenohPublisher(publisher.session, args.vss_prefix.format(vehicle_id=vehicle_id))
 
-        require("kuksa-client")
-        host, _, port = args.kuksa.rpartition(":")
-        if not host or not port.isdigit():
-            raise UserError(
-                f"--kuksa: expected HOST:PORT, e.g. 127.0.0.1:55555, got {args.kuksa!r}"
-            )
-        datatypes = {s.path: s.datatype for s in SIGNALS}
-        outputs.append(KuksaPublisher(host, int(port), datatypes).open())
-    return outputs
+
+def kuksa_outputs(args: argparse.Namespace) -> list:
+    """With --kuksa, the VSS signals to a KUKSA databroker (needs the kuksa extra)."""
+    if not args.kuksa:
+        return []
+    from packtherm.drivers.kuksa_sink import KuksaPublisher
+    from packtherm.service.extras import require
+
+    require("kuksa-client")
+    host, _, port = args.kuksa.rpartition(":")
+    if not host or not port.isdigit():
+        raise UserError(f"--kuksa: expected HOST:PORT, e.g. 127.0.0.1:55555, got {args.kuksa!r}")
+    datatypes = {s.path: s.datatype for s in SIGNALS}
+    return [KuksaPublisher(host, int(port), datatypes).open()]
 
 
 def open_publisher(publisher: ZenohPublisher) -> None:
@@ -160,6 +174,31 @@ def open_publisher(publisher: ZenohPublisher) -> None:
                 raise UnavailableError(f"zenoh: {exc}") from None
             log.warning("zenoh: %s; trying again in %g s", exc, wait_s)
             time.sleep(wait_s)
+
+
+def open_live(publisher: ZenohPublisher, on_open) -> None:
+    """Open the session now if the network is there; else say so and keep trying in the
+    background while the service runs (module docstring). A config error still exits 78."""
+    try:
+        publisher.open()
+    except ZenohConfigError as exc:
+        raise ServiceConfigError(str(exc)) from None
+    except ZenohUnavailableError as exc:  # nothing was opened: open() failed in zenoh.open
+        log.warning(
+            "zenoh: %s; estimating without publishing, trying again (up to every %g s)",
+            exc,
+            LIVE_RETRY_S,
+        )
+        publisher.open_in_background(_backoff(1.0, LIVE_RETRY_S), on_open)
+        return
+    on_open(publisher)
+
+
+def _backoff(first_s: float, max_s: float):
+    delay = first_s
+    while True:
+        yield delay
+        delay = min(2 * delay, max_s)
 
 
 def announce(config: ServiceConfig, runner: Runner, args: argparse.Namespace) -> None:

@@ -18,6 +18,12 @@ second without forecasts, so the estimator's state and the input history stay on
 tick that starts later than it was due is counted as an overrun. The estimator's state
 and the input history are saved every `state.save_every_s` and on shutdown; SIGTERM or
 SIGINT finish the tick, save, close the bus and the Zenoh session and return 0.
+
+The state is the vehicle's own file (`StateKeeper`); one found on start is resumed at the
+first tick only if that tick comes after it on the frames' clock (`resume`), and then the
+downtime is ticked through like a gap. Payload stamps that step away from the seconds
+ticked (a wall clock set back or forward, a log that jumps) carry `clock_step_s`
+(`clock.StampWatch`).
 """
 
 from __future__ import annotations
@@ -25,6 +31,7 @@ from __future__ import annotations
 import hashlib
 import logging
 import math
+import resource
 import sys
 import threading
 import time
@@ -41,17 +48,18 @@ from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.model_file import load_model
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
-from packtherm.service.onboard import payloads, state_store
+from packtherm.service.onboard import payloads
+from packtherm.service.onboard.clock import StampWatch
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.pipeline import Pipeline, TickResult
 from packtherm.service.onboard.sampler import Sample, Sampler
 from packtherm.service.onboard.sd_notify import Notifier
+from packtherm.service.onboard.state_keeper import StateKeeper
 
 log = logging.getLogger("packtherm.service")
 
 LATENCY_MARGIN_S = 0.15  # a live window closes this long after its end (frame latency)
 MAX_TICKED_GAP_S = 600  # a longer gap is one tick of its length, not one per second
-STATE_FILE = "state.json"
 
 
 class PayloadSink(Protocol):
@@ -66,9 +74,6 @@ class RunStats:
     published: dict[str, int] = field(default_factory=dict)
     overruns: int = 0
     gap_ticks: int = 0
-    saves: int = 0
-    save_failures: int = 0
-    resumed: str = ""
     tick_compute_s: list[float] = field(default_factory=list)  # pipeline only
     tick_total_s: list[float] = field(default_factory=list)  # pipeline, payloads, publishing
 
@@ -89,7 +94,9 @@ class Runner:
         bus_factory: Callable[..., Any] | None = None,
         save_state: bool = True,
         keep_tick_times: bool = False,
+        wall_clock: Callable[[], float] = time.time,
     ) -> None:
+        """`wall_clock` is the live loop's UNIX time (frames are stamped on it; tests step it)."""
         self.config = config
         self.sink = sink
         self.log_path = Path(log_path) if log_path is not None else None
@@ -98,13 +105,12 @@ class Runner:
         self.notifier = notifier or Notifier()
         self.on_tick = on_tick
         self.bus_factory = bus_factory
-        self.save_state = save_state
         self.keep_tick_times = keep_tick_times
+        self.wall = wall_clock
         self.stats = RunStats()
         self._stop = threading.Event()
         self._started = time.monotonic()
         self._source: Any = None
-        self._last_save = -math.inf
         self._ready = False
         self._grid_said = False  # the first excursion beyond the cell's grid is logged once
         self.cell_sha256 = _sha256(config.cell_path)
@@ -112,7 +118,15 @@ class Runner:
         cell = load_cell_parameters(config.cell_path)
         self.pipeline = Pipeline(config, cell, load_model(config.model_path))
         self.db = load_dbc(config.can.dbc_path)
-        self.sampler = Sampler(config.can.signals, config.can.stale_after_s)
+        hashes = {"cell_sha256": self.cell_sha256, "model_sha256": self.model_sha256}
+        self.state = StateKeeper(config.state_dir, config.vehicle_id, hashes,
+                                 config.state_max_age_s, config.save_every_s, save_state)  # fmt: skip
+        self.stamps = StampWatch()
+        self._step: float | None = None  # this tick's clock step, flagged in its payloads
+        self._first_tick = True
+        self.sampler = Sampler(
+            config.can.signals, config.can.stale_after_s, origin_at=self._first_time
+        )
         self.decoder = Decoder(
             self.db,
             config.can.signals,
@@ -138,27 +152,12 @@ class Runner:
 
     @property
     def state_path(self) -> Path:
-        return self.config.state_dir / STATE_FILE
+        return self.state.path
 
     def resume(self) -> str:
-        """Resume a fresh saved state if there is one; the reason either way."""
-        loaded = state_store.load(
-            self.state_path, self.config.vehicle_id, self.config.state_max_age_s
-        )
-        reason = loaded.reason
-        if loaded.state is not None:
-            if (
-                loaded.state.get("cell_sha256") != self.cell_sha256
-                or loaded.state.get("model_sha256") != self.model_sha256
-            ):
-                reason = "saved for another cell or model file"
-            else:
-                try:
-                    self.pipeline.restore(loaded.state["pipeline"])
-                except (KeyError, ValueError, TypeError) as exc:
-                    reason = f"corrupt ({type(exc).__name__}: {exc})"
-        self.stats.resumed = reason
-        return reason
+        """Lock the vehicle's state and look for one to resume at the first tick; what was
+        found (the decision is logged at the first tick, and kept in health)."""
+        return self.state.find()
 
     def run(self) -> int:
         """The loop (module docstring); returns the exit status (0)."""
@@ -168,9 +167,36 @@ class Runner:
             else:
                 self._run_live()
         finally:
-            self._save(force=True)
+            if not self._first_tick:  # a run that never ticked leaves the state as it was
+                self._save(force=True)
+            self.state.close()
             self.notifier.stopping()
         return 0
+
+    def _first_time(self, t: float) -> float:
+        """The sampler's first window for a first value at `t`: settles a waiting resume."""
+        self._settle(t)
+        return self.state.resume.origin(t)
+
+    def _settle(self, t: float) -> None:
+        """Decide on a state found at start (`resume`), once, and say what was decided."""
+        resume = self.state.resume
+        if resume.settled:
+            return
+        reason = resume.settle(t)
+        if resume.state is None:
+            if resume.reason.startswith("not resumed"):
+                log.warning("state %s: %s", self.state_path, reason)
+            return
+        try:
+            self.pipeline.restore(resume.state["pipeline"])
+        except (KeyError, ValueError, TypeError) as exc:
+            resume.state, resume.gap_s = None, 0
+            resume.reason = f"not resumed: corrupt ({type(exc).__name__}: {exc})"
+            log.warning("state %s: %s", self.state_path, resume.reason)
+            return
+        self.stamps.last_stamp_s = resume.tick_time_s
+        log.warning("state %s: %s", self.state_path, reason)
 
     # ------------------------------------------------------------------ log time
 
@@ -222,7 +248,7 @@ class Runner:
                     k += skip
                 with self._lock:
                     if self.decoder.frames_seen:  # windows start at the first frame
-                        self.sampler.advance(time.time() - LATENCY_MARGIN_S)
+                        self.sampler.advance(self.wall() - LATENCY_MARGIN_S)
                     samples = self.sampler.take()
                 self._process(samples or [self._stale_sample()])
         reader.join(timeout=1.0)
@@ -247,9 +273,14 @@ class Runner:
         ticks: list[tuple[Sample, float]] = []
         for s in samples:
             # on the frames' clock a silent stretch comes as one sample after a gap; on
-            # the wall clock the loop itself ticked through it
+            # the wall clock the loop itself ticked through it; the downtime before a
+            # resumed state's first tick is such a gap either way
             gap = 1
-            if self._last_k is not None and self._frames_clock and s.elapsed_s >= 0:
+            if self._first_tick:
+                self._first_tick = False
+                self._settle(s.time_s if math.isfinite(s.time_s) else self.wall())
+                gap = max(1, self.state.resume.gap_s)
+            elif self._last_k is not None and self._frames_clock and s.elapsed_s >= 0:
                 gap = s.elapsed_s - self._last_k
             if gap > MAX_TICKED_GAP_S:
                 ticks.append((s, float(gap)))
@@ -266,10 +297,12 @@ class Runner:
             t0 = time.perf_counter()
             result = self.pipeline.tick(s, dt, forecast=last)
             self.stats.ticks += 1
+            self.stamps.ticked(dt)
             if self.keep_tick_times and last:
                 self.stats.tick_compute_s.append(result.compute_s)
             if last:
-                stamp = s.time_s if math.isfinite(s.time_s) else time.time()
+                stamp = s.time_s if math.isfinite(s.time_s) else self.wall()
+                self._step = self.stamps.check(stamp)
                 self._publish(result, stamp)
                 if self.keep_tick_times:
                     self.stats.tick_total_s.append(time.perf_counter() - t0)
@@ -315,28 +348,15 @@ class Runner:
             self.notifier.watchdog()
 
     def _put(self, kind: str, payload: dict[str, Any]) -> None:
+        if self._step is not None:
+            payload["clock_step_s"] = self._step
         if self.sink.put(kind, payload):
             self.stats.published[kind] = self.stats.published.get(kind, 0) + 1
 
     def _save(self, force: bool = False) -> None:
-        if not self.save_state:
-            return
-        now = time.monotonic()
-        if not force and now - self._last_save < self.config.save_every_s:
-            return
-        self._last_save = now
-        state = {
-            "cell_sha256": self.cell_sha256,
-            "model_sha256": self.model_sha256,
-            "pipeline": self.pipeline.state(),
-        }
-        try:
-            state_store.save(self.state_path, state, self.config.vehicle_id)
-            self.stats.saves += 1
-        except (OSError, ValueError) as exc:
-            self.stats.save_failures += 1
-            if self.stats.save_failures == 1:
-                log.warning("cannot save the state to %s (%s); going on", self.state_path, exc)
+        last = self.stamps.last_stamp_s
+        if math.isfinite(last):  # nothing ticked yet: nothing to save
+            self.state.save({"tick_time_s": last, "pipeline": self.pipeline.state()}, force)
 
     # ------------------------------------------------------------------ health
 
@@ -346,6 +366,7 @@ class Runner:
             n for n in VEHICLE_INPUTS if n in self.config.can.signals and not self._valid.get(n)
         ]
         source = self._source.counters() if self._source is not None else {}
+        counters = getattr(self.sink, "counters", None)
         return {
             "uptime_s": round(time.monotonic() - self._started, 1),
             "ticks": self.stats.ticks,
@@ -357,16 +378,25 @@ class Runner:
             "missing_inputs": self.config.missing_inputs(),
             **self.pipeline.health(),
             "published": dict(self.stats.published),
-            "state": {
-                "resumed": self.stats.resumed,
-                "saves": self.stats.saves,
-                "save_failures": self.stats.save_failures,
-            },
+            "zenoh": counters() if callable(counters) else {},
+            "state": self.state.counters(),
+            "clock_steps": self.stamps.counters(),
+            "rss_mb": round(rss_mb(), 2),
             "files": {
                 "cell": {"path": str(self.config.cell_path), "sha256": self.cell_sha256},
                 "model": {"path": str(self.config.model_path), "sha256": self.model_sha256},
             },
         }
+
+
+def rss_mb() -> float:
+    """This process's resident memory now (Linux /proc), else its peak."""
+    try:
+        with open("/proc/self/statm", "rb") as f:
+            pages = int(f.read().split()[1])
+        return pages * resource.getpagesize() / 2**20
+    except (OSError, ValueError, IndexError):
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
 def _sha256(path: Path) -> str:

@@ -24,7 +24,7 @@ advance time and take samples from one thread (or under one lock).
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import can
@@ -61,7 +61,10 @@ class Sampler:
         inputs: tuple[str, ...] = VEHICLE_INPUTS,
         phase_s: float = PHASE_S,
         origin: float | None = None,
+        origin_at: Callable[[float], float] | None = None,
     ) -> None:
+        """`origin_at(t)`, if given, places the first window given the first time seen
+        (the runner continues a resumed state's grid); by default that time itself."""
         self.inputs = inputs
         self.stale_after_s = float(stale_after_s)
         self._closed: list[Sample] = []
@@ -79,6 +82,7 @@ class Sampler:
         self._rms = math.nan
         self.stale_periods = dict.fromkeys(inputs, 0)
         self._origin = origin
+        self._origin_at = origin_at
         self._k = 0
         self._end = -math.inf if origin is None else origin + self._phase
 
@@ -101,9 +105,10 @@ class Sampler:
     def advance(self, t: float) -> None:
         """Close every window whose tick is before `t` (a value at `t` goes in the next one)."""
         if self._origin is None:
-            self._origin = t
-            self._end = t + self._phase
-            return
+            self._origin = t if self._origin_at is None else self._origin_at(t)
+            self._end = self._origin + self._phase
+            if t <= self._end:
+                return
         while t > self._end:
             any_valid = self._close()
             self._k += 1

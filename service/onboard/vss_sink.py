@@ -26,6 +26,11 @@ class VssSink:
         self.outputs = list(outputs)
         self.mapper = VssMapper()
 
+    def counters(self) -> dict[str, Any]:
+        """The inner sink's health view, if it has one (the Zenoh publisher's)."""
+        inner = getattr(self.inner, "counters", None)
+        return inner() if callable(inner) else {}
+
     def put(self, kind: str, payload: dict[str, Any]) -> bool:
         ok = self.inner.put(kind, payload)
         values = self.mapper.values(kind, payload)
