@@ -1,10 +1,10 @@
 """The onboard service's loop in process: payloads and their schemas, log time, stale
-signals, gaps, state saved and resumed, the systemd watchdog, a bus that goes away."""
+signals, gaps, state saved and resumed, the systemd watchdog (a bus that goes away:
+test_service_live_faults.py)."""
 
 from __future__ import annotations
 
 import contextlib
-import errno
 import json
 import logging
 import re
@@ -13,7 +13,6 @@ import threading
 import time
 from pathlib import Path
 
-import can
 import numpy as np
 import pytest
 from service_helpers import CELL_TEMP_ID, check_payload, cut_log
@@ -172,62 +171,6 @@ def test_watchdog_ready_then_one_per_tick_and_silent_while_the_loop_stalls(tmp_p
     assert gaps.max() > 1.3  # none while the loop stalled
     assert np.median(gaps) < 0.1  # at 20x, a tick every 50 ms
     assert messages[-1] == b"STOPPING=1"
-
-
-class FlakyBus:
-    """A virtual bus whose interface goes down for `down_s` seconds, then comes back."""
-
-    def __init__(self, channel: str, down_at: float, down_s: float) -> None:
-        self.bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
-        self.down_at, self.down_s = down_at, down_s
-
-    def recv(self, timeout=None):
-        now = time.monotonic()
-        if self.down_at <= now < self.down_at + self.down_s:
-            time.sleep(0.05)
-            raise can.CanOperationError("interface down", error_code=errno.ENETDOWN)
-        return self.bus.recv(timeout)
-
-    def shutdown(self):
-        self.bus.shutdown()
-
-    def set_filters(self, filters=None):
-        pass
-
-
-@pytest.mark.slow
-def test_the_bus_goes_away_for_10_s_and_comes_back(tmp_path):
-    channel = f"flaky-{time.monotonic_ns()}"
-    config = make_config(tmp_path, **{"can.interface": "virtual", "can.channel": channel,
-                                      "health.every_s": 1})  # fmt: skip
-    down_at = time.monotonic() + 8.0
-    sink = ListSink()  # every (re)open is a new connection to the same flaky interface
-    factory = lambda **kw: FlakyBus(channel, down_at, 10.0)  # noqa: E731
-    runner = Runner(config, sink, bus_factory=factory, save_state=False)
-    thread = threading.Thread(target=runner.run)
-    thread.start()
-    frames = list(can.LogReader(str(cut_log(tmp_path / "live.log", 0.0, 30.0))))
-    with can.Bus(interface="virtual", channel=channel, preserve_timestamps=True) as tx:
-        t0, f0 = time.monotonic(), frames[0].timestamp
-        for m in frames:  # the log replayed live, stamped with the wall clock
-            wait = (m.timestamp - f0) - (time.monotonic() - t0)
-            if wait > 0:
-                time.sleep(wait)
-            m.timestamp = time.time()
-            tx.send(m)
-    time.sleep(1.5)
-    runner.stop()
-    thread.join(timeout=5)
-    assert not thread.is_alive()
-    health = sink.of("health")
-    ticks = [p["tick"] for p in sink.of("estimate")]
-    assert len(ticks) >= 28  # a tick every second, also while the bus was down
-    down = [h for h in health if h["can"].get("bus_episodes", 0) >= 1]
-    assert down, "the outage was never reported"
-    assert any(set(h["stale_inputs"]) >= {"current_a", "temp_c"} for h in health)
-    back = [h for h in down if h["can"]["bus_reconnects"] >= 1]
-    assert back and all(h["can"]["bus_connected"] for h in back)
-    assert any(h["stale_inputs"] == [] for h in back)  # every input valid again
 
 
 def test_running_off_the_cells_grid_is_counted_in_health_logged_once_and_resumed(

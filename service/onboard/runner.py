@@ -49,7 +49,7 @@ from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.model_file import load_model
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.onboard import payloads
-from packtherm.service.onboard.clock import StampWatch
+from packtherm.service.onboard.clock import StampWatch, SteadyTime
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.pipeline import Pipeline, TickResult
 from packtherm.service.onboard.sampler import Sample, Sampler
@@ -122,6 +122,7 @@ class Runner:
         self.state = StateKeeper(config.state_dir, config.vehicle_id, hashes,
                                  config.state_max_age_s, config.save_every_s, save_state)  # fmt: skip
         self.stamps = StampWatch()
+        self._steady: SteadyTime | None = None  # live: frame times past wall-clock steps
         self._step: float | None = None  # this tick's clock step, flagged in its payloads
         self._first_tick = True
         self.sampler = Sampler(
@@ -232,6 +233,7 @@ class Runner:
             can.interface, can.channel, can_filters=self.decoder.can_filters(), **kwargs
         )
         reader = threading.Thread(target=self._read_bus, name="can-reader", daemon=True)
+        self._steady = steady = SteadyTime(self.wall)
         with self._source:
             reader.start()
             start = time.monotonic()
@@ -248,16 +250,18 @@ class Runner:
                     k += skip
                 with self._lock:
                     if self.decoder.frames_seen:  # windows start at the first frame
-                        self.sampler.advance(self.wall() - LATENCY_MARGIN_S)
+                        self.sampler.advance(steady.now() - LATENCY_MARGIN_S)
                     samples = self.sampler.take()
                 self._process(samples or [self._stale_sample()])
         reader.join(timeout=1.0)
 
     def _read_bus(self) -> None:
         lock, feed = self._lock, self.decoder.feed
+        assert self._steady is not None
+        steady = self._steady.frame
         for ts, msg in self._source:
             with lock:
-                feed(ts, msg)
+                feed(steady(ts), msg)
             if self._stop.is_set():
                 return
 
@@ -278,7 +282,7 @@ class Runner:
             gap = 1
             if self._first_tick:
                 self._first_tick = False
-                self._settle(s.time_s if math.isfinite(s.time_s) else self.wall())
+                self._settle(self._stamp(s))
                 gap = max(1, self.state.resume.gap_s)
             elif self._last_k is not None and self._frames_clock and s.elapsed_s >= 0:
                 gap = s.elapsed_s - self._last_k
@@ -301,7 +305,7 @@ class Runner:
             if self.keep_tick_times and last:
                 self.stats.tick_compute_s.append(result.compute_s)
             if last:
-                stamp = s.time_s if math.isfinite(s.time_s) else self.wall()
+                stamp = self._stamp(s)
                 self._step = self.stamps.check(stamp)
                 self._publish(result, stamp)
                 if self.keep_tick_times:
@@ -309,6 +313,13 @@ class Runner:
                 if self.on_tick is not None:
                     self.on_tick(result)
         self._save()
+
+    def _stamp(self, s: Sample) -> float:
+        """A sample's time for its payloads: on the frames' clock (live: the wall clock as
+        it is now), or now for a tick the bus gave nothing to."""
+        if not math.isfinite(s.time_s):
+            return self.wall()
+        return s.time_s if self._steady is None else self._steady.to_wall(s.time_s)
 
     def _stale_at(self, k: int) -> Sample:
         n = len(VEHICLE_INPUTS)

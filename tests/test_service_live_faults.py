@@ -1,0 +1,109 @@
+"""The live loop through a flapping CAN interface and a wall clock stepped by an hour each
+way: a tick every second throughout, a reconnection after every flap and counters that
+show each, and timestamps that step only where the payloads flag the step."""
+
+from __future__ import annotations
+
+import errno
+import threading
+import time
+
+import can
+import pytest
+from service_helpers import check_payload, cut_log
+from test_service_runner import ListSink, make_config
+
+from packtherm.service.onboard.runner import Runner
+
+FLAPS = ((2.5, 3.5), (5.0, 6.0), (7.5, 8.5), (10.0, 11.0))  # s after the start: down, up
+STEPS = ((4.2, 3600.0), (9.1, -3600.0))  # s after the start: the wall clock steps by
+RUN_S = 13.5
+
+
+class SteppedClock:
+    """The wall clock the bus stamps frames with, stepped as an NTP step would."""
+
+    def __init__(self) -> None:
+        self.offset = 0.0
+
+    def __call__(self) -> float:
+        return time.time() + self.offset
+
+
+class FlappingBus:
+    """A virtual bus whose interface is down during each of `FLAPS` (ENETDOWN, as SocketCAN
+    reports), measured from `t0`."""
+
+    def __init__(self, channel: str, t0: float) -> None:
+        self.bus = can.Bus(interface="virtual", channel=channel, preserve_timestamps=True)
+        self.t0 = t0
+
+    def recv(self, timeout=None):
+        now = time.monotonic() - self.t0
+        if any(a <= now < b for a, b in FLAPS):
+            time.sleep(0.05)
+            raise can.CanOperationError("interface down", error_code=errno.ENETDOWN)
+        return self.bus.recv(timeout)
+
+    def shutdown(self):
+        self.bus.shutdown()
+
+
+@pytest.mark.slow
+def test_flaps_and_clock_steps_keep_the_cadence_and_are_counted(tmp_path):
+    channel = f"flapping-{time.monotonic_ns()}"
+    config = make_config(tmp_path, **{"can.interface": "virtual", "can.channel": channel,
+                                      "health.every_s": 1})  # fmt: skip
+    clock, sink = SteppedClock(), ListSink()
+    t0 = time.monotonic()
+    runner = Runner(config, sink, bus_factory=lambda **kw: FlappingBus(channel, t0),
+                    save_state=False, wall_clock=clock)  # fmt: skip
+    thread = threading.Thread(target=runner.run)
+    thread.start()
+    frames = list(can.LogReader(str(cut_log(tmp_path / "live.log", 0.0, 30.0))))
+    steps = list(STEPS)
+    sent = 0
+    with can.Bus(interface="virtual", channel=channel, preserve_timestamps=True) as tx:
+        f0 = frames[0].timestamp
+        for m in frames:  # the log replayed live, stamped with the (stepped) wall clock
+            while steps and time.monotonic() - t0 >= steps[0][0]:
+                clock.offset += steps.pop(0)[1]
+            if time.monotonic() - t0 >= RUN_S:
+                break
+            wait = (m.timestamp - f0) - (time.monotonic() - t0)
+            if wait > 0:
+                time.sleep(wait)
+            m.timestamp = clock()
+            tx.send(m)
+            sent += 1
+    runner.stop()
+    thread.join(timeout=5)
+    elapsed = time.monotonic() - t0
+    assert not thread.is_alive()
+
+    estimates = sink.of("estimate")
+    ticks = [p["tick"] for p in estimates]
+    assert ticks == list(range(1, len(ticks) + 1))  # every tick published, none twice
+    assert elapsed - 2 <= len(ticks) <= elapsed + 1  # one a second, also while down
+    health = sink.of("health")[-1]
+    check_payload("health", health)
+    can_health = health["can"]
+    assert can_health["bus_episodes"] == len(FLAPS) == can_health["bus_reconnects"]
+    assert can_health["bus_connected"] and health["stale_inputs"] == []  # all valid again
+    assert can_health["frames_seen"] == can_health["frames_used"] + sum(
+        can_health["rejected"].values()
+    )
+    assert 0 < can_health["frames_seen"] <= sent
+    # a stamp away from the previous one plus a second carries the step, and only such
+    flagged = []
+    for before, after in zip(estimates, estimates[1:], strict=False):
+        step = after["timestamp_unix_s"] - before["timestamp_unix_s"] - 1.0
+        if "clock_step_s" in after:
+            flagged.append(after["clock_step_s"])
+            assert after["clock_step_s"] == pytest.approx(step, abs=0.01)
+        else:
+            assert abs(step) <= 2.0, (before, after)
+    assert [round(s / 60) for s in flagged] == [60, -60]
+    assert health["clock_steps"] == {"steps": 2, "last_step_s": flagged[-1]}
+    assert can_health["rejected"]["timestamp_backwards"] == 0  # frames follow the steady timeline
+    assert can_health["timeline_resets"] == 0
