@@ -5,6 +5,7 @@ show each, and timestamps that step only where the payloads flag the step."""
 from __future__ import annotations
 
 import errno
+import itertools
 import threading
 import time
 
@@ -96,7 +97,7 @@ def test_flaps_and_clock_steps_keep_the_cadence_and_are_counted(tmp_path):
     assert 0 < can_health["frames_seen"] <= sent
     # a stamp away from the previous one plus a second carries the step, and only such
     flagged = []
-    for before, after in zip(estimates, estimates[1:], strict=False):
+    for before, after in itertools.pairwise(estimates):
         step = after["timestamp_unix_s"] - before["timestamp_unix_s"] - 1.0
         if "clock_step_s" in after:
             flagged.append(after["clock_step_s"])
