@@ -7,6 +7,8 @@ import json
 import socket
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -82,6 +84,108 @@ with zenoh.open(conf) as session:
     emit({"ready": round(time.monotonic() - t0, 3)})
     time.sleep(seconds)
 """
+
+
+DEPOT_SUBSCRIBER = r"""
+import json, sys, threading, time, zenoh
+from zenoh.ext import HistoryConfig, RecoveryConfig, declare_advanced_subscriber
+config, key, history = sys.argv[1], sys.argv[2], sys.argv[3] == "history"
+lock = threading.Lock()
+t0 = time.monotonic()
+def emit(record):
+    with lock:
+        sys.stdout.write(json.dumps(record) + "\n")
+        sys.stdout.flush()
+def on_sample(s):
+    p = json.loads(s.payload.to_bytes())
+    emit({"t": round(time.monotonic() - t0, 3), "key": str(s.key_expr),
+          "vehicle_id": p.get("vehicle_id"), "tick": p.get("tick")})
+conf = zenoh.Config.from_file(config)
+for attempt in range(100):  # a client fails at once while its router is not up yet
+    try:
+        session = zenoh.open(conf)
+        break
+    except zenoh.ZError:
+        time.sleep(0.2)
+with session:
+    sub = declare_advanced_subscriber(session, key, on_sample,
+        history=HistoryConfig(detect_late_publishers=True, max_samples=60) if history else None,
+        recovery=RecoveryConfig(heartbeat=True), subscriber_detection=True)
+    sub.sample_miss_listener(lambda m: emit({"missed": m.nb}))
+    emit({"ready": round(time.monotonic() - t0, 3)})
+    time.sleep(600)
+"""
+
+
+def start_depot_subscriber(config: Path, key: str, history: bool = True) -> subprocess.Popen:
+    """A depot client (plain eclipse-zenoh, the zenoh JSON5 `config`) subscribing to `key`
+    with miss detection and (unless not `history`) the publishers' cached history; JSON
+    lines on stdout ({"ready"}, {"t", "key", "vehicle_id", "tick"}, {"missed"}); runs until
+    terminated."""
+    mode = "history" if history else "live"
+    return subprocess.Popen([sys.executable, "-c", DEPOT_SUBSCRIBER, str(config), key, mode],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
+
+
+def account(lines: list[str]) -> tuple[list[int], int]:
+    """The ticks a depot subscriber printed, and the samples it counted missed."""
+    records = [json.loads(line) for line in lines if line.startswith("{")]
+    ticks = [r["tick"] for r in records if "tick" in r]
+    return ticks, sum(r["missed"] for r in records if "missed" in r)
+
+
+class Lines:
+    """Every line of a process's stream, read by a thread as it comes (waits are bounded)."""
+
+    def __init__(self, stream) -> None:
+        self.lines: list[str] = []
+        self._cond = threading.Condition()
+        threading.Thread(target=self._read, args=(stream,), daemon=True).start()
+
+    def _read(self, stream) -> None:
+        for line in stream:
+            with self._cond:
+                self.lines.append(line)
+                self._cond.notify_all()
+
+    def wait_for(self, needle: str, timeout_s: float, after: int = 0) -> int:
+        """Wait for a line holding `needle` (from line `after` on); its index."""
+        deadline = time.monotonic() + timeout_s
+        with self._cond:
+            while True:
+                for k in range(after, len(self.lines)):
+                    if needle in self.lines[k]:
+                        return k
+                after = len(self.lines)
+                left = deadline - time.monotonic()
+                assert left > 0, f"no {needle!r} in {timeout_s} s: {self.lines[-5:]}"
+                self._cond.wait(left)
+
+    def quiet(self, for_s: float, timeout_s: float) -> None:
+        """Wait until no line came for `for_s` (what was on its way has arrived)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            n = len(self.lines)
+            time.sleep(for_s)
+            if len(self.lines) == n:
+                return
+
+
+def lines_until(stream, needle: str, timeout_s: float) -> list[str]:
+    """Lines of `stream` up to the first holding `needle` (a thread reads: bounded)."""
+    got: list[str] = []
+    found = threading.Event()
+
+    def read() -> None:
+        for line in stream:
+            got.append(line)
+            if needle in line:
+                found.set()
+                return
+
+    threading.Thread(target=read, daemon=True).start()
+    assert found.wait(timeout_s), f"no {needle!r} in {timeout_s} s: {got}"
+    return got
 
 
 def start_subscriber(endpoint: str, key: str, seconds: float) -> subprocess.Popen:
