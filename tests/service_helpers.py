@@ -99,7 +99,8 @@ def emit(record):
 def on_sample(s):
     p = json.loads(s.payload.to_bytes())
     emit({"t": round(time.monotonic() - t0, 3), "key": str(s.key_expr),
-          "vehicle_id": p.get("vehicle_id"), "tick": p.get("tick")})
+          "vehicle_id": p.get("vehicle_id"), "ts": p.get("timestamp_unix_s"),
+          "temp_c": p.get("temp_c"), "soc_pct": p.get("soc_pct"), "tick": p.get("tick")})
 conf = zenoh.Config.from_file(config)
 for attempt in range(100):  # a client fails at once while its router is not up yet
     try:
@@ -120,8 +121,8 @@ with session:
 def start_depot_subscriber(config: Path, key: str, history: bool = True) -> subprocess.Popen:
     """A depot client (plain eclipse-zenoh, the zenoh JSON5 `config`) subscribing to `key`
     with miss detection and (unless not `history`) the publishers' cached history; JSON
-    lines on stdout ({"ready"}, {"t", "key", "vehicle_id", "tick"}, {"missed"}); runs until
-    terminated."""
+    lines on stdout ({"ready"}, {"t", "key", "vehicle_id", "ts", "temp_c", "soc_pct",
+    "tick"}, {"missed"}); runs until terminated."""
     mode = "history" if history else "live"
     return subprocess.Popen([sys.executable, "-c", DEPOT_SUBSCRIBER, str(config), key, mode],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip

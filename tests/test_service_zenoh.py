@@ -1,6 +1,7 @@
 """`packtherm run` as a process, seen over Zenoh from other processes: a plain eclipse-zenoh
 subscriber, a late joiner served from the publisher's cache, the third-party zenoh-cli,
-a fleet behind one router, a subscriber that restarts; config errors, kill -9, SIGTERM."""
+a fleet behind one router, a subscriber that restarts; config errors, SIGTERM (kill -9
+under a supervisor: test_service_kill.py)."""
 
 from __future__ import annotations
 
@@ -154,20 +155,6 @@ def test_a_config_error_is_one_line_and_exit_78(tmp_path):
     env = {**os.environ, "PACKTHERM_PRECOOL_LIMIT_C": "warm"}
     proc = subprocess.run([*PACKTHERM, "run"], capture_output=True, text=True, env=env)
     assert proc.returncode == 78 and "PACKTHERM_PRECOOL_LIMIT_C" in proc.stderr
-
-
-def test_kill_9_then_restart_resumes_the_state(tmp_path, log_120s):
-    env = {"PACKTHERM_STATE_DIR": str(tmp_path / "state"), "PACKTHERM_STATE_SAVE_EVERY_S": "1"}
-    run = service(log_120s, f"tcp/127.0.0.1:{free_port()}", env=env, speed="2")
-    time.sleep(10.0)
-    os.kill(run.pid, signal.SIGKILL)
-    run.communicate(timeout=10)
-    saved = json.loads((tmp_path / "state" / "bus-001.json").read_text())
-    assert saved["pipeline"]["tick"] > 5
-    again = service(log_120s, f"tcp/127.0.0.1:{free_port()}", env=env, speed="0")
-    _, err = again.communicate(timeout=60)
-    assert again.returncode == 0, err
-    assert ": resumed" in err
 
 
 def test_sigterm_finishes_the_tick_saves_and_exits_0_within_2_s(tmp_path, log_120s):
