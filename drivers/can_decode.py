@@ -12,6 +12,10 @@ otherwise it is rejected for the first reason that applies, in this order:
   `resync_after` such frames in a row the clock itself went back, e.g. an NTP step or
   concatenated logs: the decoder adopts the new timeline, counts a `timeline_resets`
   and tells `on_timeline_reset(old_s, new_s)`, so the sampler can follow);
+- `timestamp_ahead`: more than `AHEAD_S` after the previous good one (a garbage time
+  from the future would otherwise make the sampler skip ahead to it); after
+  `resync_after` such frames in a row the bus really was silent that long, and the
+  decoder goes on from the last of them (no reset: the time in between passed);
 - `error_frame`, `remote_frame`: carry no signal data;
 - `unknown_id`: not in the DBC; `unmapped_id`: in the DBC but feeds no input;
 - `wrong_dlc`: payload length differs from the DBC's;
@@ -39,6 +43,7 @@ from .signal_map import SignalMapError, SignalSpec, check_against_dbc
 REASONS = (
     "bad_timestamp",
     "timestamp_backwards",
+    "timestamp_ahead",
     "error_frame",
     "remote_frame",
     "unknown_id",
@@ -51,6 +56,7 @@ REASONS = (
 (
     _BAD_TS,
     _BACKWARDS,
+    _AHEAD,
     _ERROR_FRAME,
     _REMOTE_FRAME,
     _UNKNOWN,
@@ -62,6 +68,7 @@ REASONS = (
 ) = range(len(REASONS))
 EXTENDED = 0x8000_0000  # key bit separating 29-bit from 11-bit identifiers
 TS_LIMIT_S = 1e11  # |timestamp| beyond this (year ~5100) is garbage, not time
+AHEAD_S = 600.0  # a frame this far after the last good one must be confirmed by the next
 MEMO_PAYLOADS = 256  # decoded payloads kept per message (cleared when full: bounded memory)
 
 # where used values go: sink(input_index, timestamp_s, used_value) (the 1 Hz sampler's add)
@@ -128,6 +135,7 @@ class Decoder:
         self._resync_after = resync_after
         self._on_reset = on_timeline_reset
         self._behind = 0  # frames in a row earlier than the last good one
+        self._ahead = 0  # frames in a row more than AHEAD_S after it
         self.timeline_resets = 0
         self._used = [0]  # lists, so the hot loop counts through locals and health sees it live
         self._rejected = [0] * len(REASONS)
@@ -153,19 +161,29 @@ class Decoder:
         """Decode every frame: the hot loop (locals only; counters stay live)."""
         used_n, rej, oor = self._used, self._rejected, self.values_out_of_range
         entries_get, sink = self._entries.get, self._sink
-        last, behind = self._last_ts, self._behind
+        last, behind, ahead = self._last_ts, self._behind, self._ahead
+        horizon = last + AHEAD_S if last > -TS_LIMIT_S else TS_LIMIT_S
         try:
             for ts, msg in frames:
-                if not last <= ts < TS_LIMIT_S:
-                    if ts == ts and -TS_LIMIT_S < ts < TS_LIMIT_S:  # finite: it went backwards
+                if not last <= ts < horizon:
+                    if ts == ts and -TS_LIMIT_S < ts < last:  # finite: it went backwards
                         rej[_BACKWARDS] += 1
                         behind += 1
                         if behind >= self._resync_after:
                             last, behind = self._timeline_reset(last, ts), 0
-                    else:
+                            horizon = last + AHEAD_S
+                        continue
+                    if not horizon <= ts < TS_LIMIT_S:
                         rej[_BAD_TS] += 1
+                        continue
+                    rej[_AHEAD] += 1  # far ahead: believed once the next frames say so
+                    ahead += 1
+                    if ahead >= self._resync_after:
+                        last, ahead = ts, 0
+                        horizon = last + AHEAD_S
                     continue
-                last, behind = ts, 0
+                last, behind, ahead = ts, 0, 0
+                horizon = last + AHEAD_S
                 arb = msg.arbitration_id
                 key = arb | EXTENDED if msg.is_extended_id else arb
                 entry = entries_get(key)
@@ -206,7 +224,7 @@ class Decoder:
                 else:
                     rej[_OUT_OF_RANGE if present else _NO_MAPPED] += 1
         finally:
-            self._last_ts, self._behind = last, behind
+            self._last_ts, self._behind, self._ahead = last, behind, ahead
 
     def _timeline_reset(self, old_s: float, new_s: float) -> float:
         self.timeline_resets += 1

@@ -122,6 +122,7 @@ def test_every_unusable_frame_is_counted_by_reason():
     assert c["rejected"] == {
         "bad_timestamp": 2,
         "timestamp_backwards": 1,
+        "timestamp_ahead": 0,
         "error_frame": 1,
         "remote_frame": 1,
         "unknown_id": 3,
@@ -313,14 +314,17 @@ def test_a_clock_step_back_is_adopted_after_resync_after_frames():
     )  # fmt: skip
     times = [100.0 + 0.1 * k for k in range(10)]  # then the clock steps back 60 s
     times += [40.9 + 0.1 * k for k in range(10)]
-    times += [1e10]  # one garbage time far ahead: the good frames after it win again
+    times += [1e10]  # one garbage time far ahead: refused, the good frames after it go on
     times += [42.0 + 0.1 * k for k in range(10)]
-    for t in times:
+    times += [5000.0 + 0.1 * k for k in range(10)]  # a silence of 80 minutes: believed
+    for t in times:  # after resync_after frames say so
         decoder.feed(t, frame(soc.frame_id, soc.encode({"SOC": 50}), t))
-    assert resets == [(pytest.approx(100.9), pytest.approx(41.3)), (1e10, pytest.approx(42.4))]
-    assert decoder.timeline_resets == 2
-    assert decoder.rejected["timestamp_backwards"] == 10
-    assert got == [t for t in times if t not in times[10:15] and t not in times[21:26]]
+    assert resets == [(pytest.approx(100.9), pytest.approx(41.3))]
+    assert decoder.timeline_resets == 1
+    assert decoder.rejected["timestamp_backwards"] == 5
+    assert decoder.rejected["timestamp_ahead"] == 1 + 5
+    refused = [*times[10:15], 1e10, *times[31:36]]
+    assert got == [t for t in times if t not in refused]
 
 
 def test_isolated_backwards_frames_do_not_reset_the_timeline():

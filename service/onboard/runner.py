@@ -60,6 +60,7 @@ log = logging.getLogger("packtherm.service")
 
 LATENCY_MARGIN_S = 0.15  # a live window closes this long after its end (frame latency)
 MAX_TICKED_GAP_S = 600  # a longer gap is one tick of its length, not one per second
+MAX_GAP_DT_S = 86400.0  # ... of at most a day: at rest, a day is as good as forever
 
 
 class PayloadSink(Protocol):
@@ -287,7 +288,7 @@ class Runner:
             elif self._last_k is not None and self._frames_clock and s.elapsed_s >= 0:
                 gap = s.elapsed_s - self._last_k
             if gap > MAX_TICKED_GAP_S:
-                ticks.append((s, float(gap)))
+                ticks.append((s, min(float(gap), MAX_GAP_DT_S)))
             else:
                 for j in range(1, gap):  # gap > 1 only after a first sample set _last_k
                     ticks.append((self._stale_at((self._last_k or 0) + j), 1.0))
