@@ -56,7 +56,7 @@ class ZenohSubscriber:
     def _on_sample(self, sample: Any) -> None:
         try:
             payload = json.loads(sample.payload.to_bytes())
-        except (ValueError, UnicodeDecodeError):
+        except (ValueError, UnicodeDecodeError, RecursionError):
             self.undecodable += 1
             return
         if isinstance(payload, dict):

@@ -21,6 +21,7 @@ from packtherm.service.errors import (
     ServiceConfigError,
     UnavailableError,
     UserError,
+    one_line,
 )
 
 COMMANDS = {
@@ -118,13 +119,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         with extras.api_guard(needs):
             return int(args.func(args) or 0)
     except ServiceConfigError as exc:
-        print(f"packtherm {args.command}: config error: {exc}", file=sys.stderr)
+        print(f"packtherm {args.command}: config error: {one_line(exc)}", file=sys.stderr)
         return EX_CONFIG
     except (UserError, CellParameterError) as exc:
-        print(f"packtherm {args.command}: error: {exc}", file=sys.stderr)
+        print(f"packtherm {args.command}: error: {one_line(exc)}", file=sys.stderr)
         return EX_USAGE_ERROR
     except UnavailableError as exc:
-        print(f"packtherm {args.command}: unavailable: {exc}", file=sys.stderr)
+        print(f"packtherm {args.command}: unavailable: {one_line(exc)}", file=sys.stderr)
         return EX_TEMPFAIL
     except KeyboardInterrupt:
         return 130

@@ -24,3 +24,15 @@ class ServiceConfigError(UserError):
 
 class UnavailableError(Exception):
     """Something the command needs is not available now (the message names it); exit 75."""
+
+
+MAX_MESSAGE_CHARS = 400
+
+
+def one_line(exc: BaseException) -> str:
+    """An error's message as one line of a readable length (a hostile file's value quoted
+    in it can be megabytes)."""
+    text = " ".join(str(exc).split())
+    if len(text) > MAX_MESSAGE_CHARS:
+        text = f"{text[:MAX_MESSAGE_CHARS]}... ({len(text):,} characters in all)"
+    return text

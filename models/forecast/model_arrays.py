@@ -100,6 +100,8 @@ def _meta(data: dict[str, np.ndarray]) -> dict[str, Any]:
         meta = json.loads(str(m))
     except json.JSONDecodeError as exc:
         raise ModelFileError(f"'meta' is not valid JSON ({exc.msg})") from None
+    except RecursionError:
+        raise ModelFileError("'meta' is nested too deeply to be a model's metadata") from None
     if not isinstance(meta, dict):
         raise ModelFileError("'meta' must be a JSON object")
     if meta.get("schema") != SCHEMA:
