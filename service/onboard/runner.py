@@ -367,8 +367,8 @@ class Runner:
 
     def _save(self, force: bool = False) -> None:
         last = self.stamps.last_stamp_s
-        if math.isfinite(last):  # nothing ticked yet: nothing to save
-            self.state.save({"tick_time_s": last, "pipeline": self.pipeline.state()}, force)
+        if math.isfinite(last) and self.state.due(force):  # (nothing ticked: nothing to save)
+            self.state.save({"tick_time_s": last, "pipeline": self.pipeline.state()})
 
     # ------------------------------------------------------------------ health
 

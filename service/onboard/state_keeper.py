@@ -74,14 +74,13 @@ class StateKeeper:
         self.resume = Resume(state, reason, self.resume.max_age_s)
         return reason
 
-    def save(self, state: dict[str, Any], force: bool = False) -> None:
-        """Save now if due (or `force`); a failure is counted and said, never raised."""
-        if not self.enabled:
-            return
-        now = time.monotonic()
-        if not force and now - self._last < self.save_every_s:
-            return
-        self._last = now
+    def due(self, force: bool = False) -> bool:
+        """A save is due now (`save_every_s` since the last, or `force`), and enabled."""
+        return self.enabled and (force or time.monotonic() - self._last >= self.save_every_s)
+
+    def save(self, state: dict[str, Any]) -> None:
+        """Save `state` now; a failure is counted and said, never raised."""
+        self._last = time.monotonic()
         try:
             state_store.save(self.path, {**self.hashes, **state}, self.vehicle_id)
         except (OSError, ValueError) as exc:
