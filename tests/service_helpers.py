@@ -3,6 +3,7 @@ loopback ports, payload schema checks, and a plain eclipse-zenoh subscriber proc
 
 from __future__ import annotations
 
+import gzip
 import json
 import socket
 import subprocess
@@ -44,6 +45,21 @@ def cut_log(
         for m in kept:
             logger.on_message_received(m)
     return out
+
+
+def repeated_log(out: Path, copies: int, source: Path = BUNDLED_LOG) -> float:
+    """`source` (candump) `copies` times end to end, each copy's stamps shifted on by the
+    log's span plus a second: a longer drive with a seam at each copy (the SOC and the
+    temperature jump back to the start's). The span written, s."""
+    with gzip.open(source, "rt") if source.suffix == ".gz" else source.open() as f:
+        lines = f.readlines()
+    stamps = [float(x[1 : x.index(")")]) for x in lines]
+    span = stamps[-1] - stamps[0] + 1.0
+    with out.open("w") as f:
+        for c in range(copies):
+            for ts, x in zip(stamps, lines, strict=True):
+                f.write(f"({ts + c * span:.6f}){x[x.index(')') + 1 :]}")
+    return copies * span
 
 
 def free_port() -> int:
