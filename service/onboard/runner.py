@@ -17,7 +17,8 @@ second without forecasts, so the estimator's state and the input history stay on
 1 Hz grid; only the latest tick publishes, so a late loop catches up without a burst. A
 tick that starts later than it was due is counted as an overrun. The estimator's state
 and the input history are saved every `state.save_every_s` and on shutdown; SIGTERM or
-SIGINT finish the tick, save, close the bus and the Zenoh session and return 0.
+SIGINT finish the tick, publish a last health payload (the counters as the run ends),
+save, close the bus and the Zenoh session and return 0.
 
 The state is the vehicle's own file (`StateKeeper`); one found on start is resumed at the
 first tick only if that tick comes after it on the frames' clock (`resume`), and then the
@@ -114,6 +115,7 @@ class Runner:
         self._source: Any = None
         self._ready = False
         self._grid_said = False  # the first excursion beyond the cell's grid is logged once
+        self._ticked = self._health_ticked = 0  # the last tick published, and its health
         self.cell_sha256 = _sha256(config.cell_path)
         self.model_sha256 = _sha256(config.model_path)
         cell = load_cell_parameters(config.cell_path)
@@ -169,6 +171,9 @@ class Runner:
             else:
                 self._run_live()
         finally:
+            if self._ticked != self._health_ticked:  # the counters as the run ends
+                vid, stamp = self.config.vehicle_id, self.stamps.last_stamp_s
+                self._put("health", payloads.health_payload(vid, stamp, self._ticked, self.health()))
             if not self._first_tick:  # a run that never ticked leaves the state as it was
                 self._save(force=True)
             self.state.close()
@@ -348,8 +353,10 @@ class Runner:
                     self.pipeline.advisor.switches,
                 ),
             )
+        self._ticked = tick
         if tick == 1 or tick % int(self.config.health_every_s) == 0:
             self._put("health", payloads.health_payload(vid, now, tick, self.health()))
+            self._health_ticked = tick
         if not self._grid_said and self.pipeline.excursions.outside:
             self._grid_said = True
             log.warning("vehicle %s: %s", vid, self.pipeline.excursions.summary())
