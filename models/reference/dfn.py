@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 from ..protocols.hppc_log import HppcLog
 from ..units import KELVIN
 from .parameters import CAPACITY_AH, VOLTAGE_MIN_V, parameter_values
+from .physics import BASE, Physics
 
 MODEL_KINDS = ("DFN", "SPMe")
 DEFAULT_MODEL = "DFN"
@@ -106,8 +107,10 @@ def run_profile(
     initial_temp_c: float | None = None,
     kind: str = DEFAULT_MODEL,
     stops: str = "samples",
+    physics: str | Physics = BASE,
 ) -> ReferenceRun:
-    """Run the physics cell on a sampled current profile, linear between samples.
+    """Run the physics cell (of the named parameterisation, `physics`) on a sampled current
+    profile, linear between samples.
 
     With `stops="samples"` every sample time is a solver stop point (IDAKLU treats t_eval
     as discontinuities), so a current step given as two samples 1 ms apart is resolved
@@ -140,7 +143,7 @@ def run_profile(
         changes = np.diff(i) != 0
         at[1:-1] = changes[1:] | changes[:-1]
     amb = np.broadcast_to(np.asarray(ambient_c, dtype=float), t.shape).astype(float)
-    pv = parameter_values(float(amb[0]), cooling_w_per_k, initial_temp_c)
+    pv = parameter_values(float(amb[0]), cooling_w_per_k, initial_temp_c, physics=physics)
     pv["Current function [A]"] = pybamm.Interpolant(tr[at], i[at], pybamm.t, interpolator="linear")
     if np.ptp(amb) > 0:
         amb_k = amb + KELVIN
@@ -185,6 +188,7 @@ def run_hppc(
     kind: str = DEFAULT_MODEL,
     protocol: Any = None,
     stops: str = "samples",
+    physics: str | Physics = BASE,
 ) -> ReferenceRun:
     """An HPPC protocol (`packtherm.models.protocols.hppc`, default packtherm's own) on the
     physics cell.
@@ -199,7 +203,7 @@ def run_hppc(
     proto = HppcProtocol() if protocol is None else protocol
     time_s, current_a, _ = proto.sample(CAPACITY_AH)
     return run_profile(
-        time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind, stops
+        time_s, current_a, ambient_c, cooling_w_per_k, proto.start_soc, None, kind, stops, physics
     )
 
 
@@ -209,6 +213,7 @@ def run_ocv_test(
     kind: str = DEFAULT_MODEL,
     protocol: Any = None,
     dt_s: float = 60.0,
+    physics: str | Physics = BASE,
 ) -> ReferenceRun:
     """The low-rate pseudo-OCV test (`packtherm.models.protocols.ocv_test`) on the physics cell, from a
     rested full charge at the ambient temperature, sampled every `dt_s` with sharp steps."""
@@ -217,7 +222,9 @@ def run_ocv_test(
 
     proto = OcvTestProtocol() if protocol is None else protocol
     time_s, current_a, _ = sample_schedule(proto.segments(CAPACITY_AH), dt_s)
-    return run_profile(time_s, current_a, ambient_c, cooling_w_per_k, 1.0, None, kind)
+    return run_profile(
+        time_s, current_a, ambient_c, cooling_w_per_k, 1.0, None, kind, physics=physics
+    )
 
 
 def capacity_test_ah(
@@ -225,11 +232,14 @@ def capacity_test_ah(
     ambient_c: float = 25.0,
     cooling_w_per_k: float = 10.0,
     kind: str = DEFAULT_MODEL,
+    physics: str | Physics = BASE,
 ) -> tuple[float, float]:
     """(capacity Ah, energy Wh) of a constant-current discharge from SOC 1 to 2.5 V."""
     import pybamm
 
-    pv = parameter_values(ambient_c, cooling_w_per_k, event_voltage_v=(VOLTAGE_MIN_V, 4.0))
+    pv = parameter_values(
+        ambient_c, cooling_w_per_k, event_voltage_v=(VOLTAGE_MIN_V, 4.0), physics=physics
+    )
     period = max(1.0, min(60.0, 360.0 / c_rate / 100.0))
     exp = pybamm.Experiment(
         [f"Discharge at {c_rate * CAPACITY_AH} A until {VOLTAGE_MIN_V} V"],
@@ -249,11 +259,12 @@ def pulse_resistance_ohm(
     soc: float = 0.5,
     pulse_s: float = 10.0,
     kind: str = DEFAULT_MODEL,
+    physics: str | Physics = BASE,
 ) -> tuple[float, float]:
     """(R at 1 ms, R at `pulse_s`) of a pulse from rest: (OCV - V(t)) / I, isothermal."""
     t = np.concatenate([[0.0], [1e-3], np.arange(1.0, pulse_s + 0.5, 1.0)])
     i = np.full(t.shape, float(current_a))
     i[0] = 0.0
-    run = run_profile(t, i, temp_c, 1e3, soc, None, kind)
+    run = run_profile(t, i, temp_c, 1e3, soc, None, kind, physics=physics)
     ocv = run.voltage_v[0]
     return float((ocv - run.voltage_v[1]) / current_a), float((ocv - run.voltage_v[-1]) / current_a)

@@ -28,6 +28,10 @@ imports without the `reference` extra.
   1060 J/(kg K) = 693.2 J/K (Table 1) over the 148 x 27 x 98 mm cell, and cooling hA in
   W/K towards the ambient (0 = insulated).
 * Current collectors (12 um Cu, 16 um Al; conductivities), which Prada2013 lacks: Chen 2020.
+
+Other parameterisations of the same chemistry (`physics`: factors on the diffusivities,
+exchange currents, electrolyte transport, entropic coefficients and heat capacity) are
+selected by name (`physics=`); `base` is this set unchanged.
 """
 
 from __future__ import annotations
@@ -40,6 +44,7 @@ from numpy.typing import NDArray
 
 from ..cell.datasheet import TABLE1_CELL
 from ..units import FARADAY_C_PER_MOL, KELVIN, T_REF_K, arrhenius_factor
+from .physics import BASE, Physics, physics_named
 from .pybamm_api import update_parameters
 
 CELL = TABLE1_CELL
@@ -129,29 +134,61 @@ def _prada_capacity_ah(pv: Any) -> float:
     return float(volume * FARADAY_C_PER_MOL * (empty[key] - full[key]) / 3600.0)
 
 
+def _scaled(function: Any, factor: float) -> Any:
+    """`function` times `factor` (the function itself when the factor is 1)."""
+    if factor == 1.0:
+        return function
+
+    def scaled(*args: Any) -> Any:
+        return factor * function(*args)
+
+    return scaled
+
+
 def parameter_values(
     ambient_c: float = 25.0,
     cooling_w_per_k: float = 0.0,
     initial_temp_c: float | None = None,
     event_voltage_v: tuple[float, float] = EVENT_VOLTAGE_V,
+    physics: str | Physics = BASE,
 ) -> Any:
-    """The reference cell's PyBaMM ParameterValues (see the module docstring)."""
+    """The reference cell's PyBaMM ParameterValues (see the module docstring), of the
+    named parameterisation (`physics.PHYSICS`; `base` is this module's set)."""
     import pybamm
 
     if cooling_w_per_k < 0 or not math.isfinite(cooling_w_per_k):
         raise ValueError(f"cooling_w_per_k must be finite and >= 0, got {cooling_w_per_k!r}")
+    ph = physics_named(physics)
     pv = pybamm.ParameterValues("Prada2013")
+    j0_n = pv["Negative electrode exchange-current density [A.m-2]"]
+    j0_p = pv["Positive electrode exchange-current density [A.m-2]"]
     update_parameters(
         pv,
         {
             "Open-circuit voltage at 0% SOC [V]": VOLTAGE_MIN_V,
             "Open-circuit voltage at 100% SOC [V]": VOLTAGE_MAX_V,
-            "Negative particle diffusivity [m2.s-1]": graphite_diffusivity,
-            "Positive particle diffusivity [m2.s-1]": lfp_diffusivity,
-            "Electrolyte diffusivity [m2.s-1]": electrolyte_diffusivity,
-            "Electrolyte conductivity [S.m-1]": electrolyte_conductivity,
-            "Negative electrode OCP entropic change [V.K-1]": graphite_entropic_v_per_k,
-            "Positive electrode OCP entropic change [V.K-1]": lfp_entropic_v_per_k,
+            "Negative particle diffusivity [m2.s-1]": _scaled(
+                graphite_diffusivity, ph.graphite_diffusivity
+            ),
+            "Positive particle diffusivity [m2.s-1]": _scaled(lfp_diffusivity, ph.lfp_diffusivity),
+            "Electrolyte diffusivity [m2.s-1]": _scaled(
+                electrolyte_diffusivity, ph.electrolyte_transport
+            ),
+            "Electrolyte conductivity [S.m-1]": _scaled(
+                electrolyte_conductivity, ph.electrolyte_transport
+            ),
+            "Negative electrode exchange-current density [A.m-2]": _scaled(
+                j0_n, ph.graphite_exchange_current
+            ),
+            "Positive electrode exchange-current density [A.m-2]": _scaled(
+                j0_p, ph.lfp_exchange_current
+            ),
+            "Negative electrode OCP entropic change [V.K-1]": _scaled(
+                graphite_entropic_v_per_k, ph.entropic
+            ),
+            "Positive electrode OCP entropic change [V.K-1]": _scaled(
+                lfp_entropic_v_per_k, ph.entropic
+            ),
             "Reference temperature [K]": T_REF_K,
         },
         new_keys=False,
@@ -165,7 +202,7 @@ def parameter_values(
             "Positive current collector conductivity [S.m-1]": 36914000.0,
             "Cell volume [m3]": CELL.volume_m3,
             "Cell cooling surface area [m2]": CELL.surface_m2,
-            "Cell heat capacity [J.K-1.m-3]": CELL.thermal_mass_j_per_k / CELL.volume_m3,
+            "Cell heat capacity [J.K-1.m-3]": thermal_mass_j_per_k(ph) / CELL.volume_m3,
             "Total heat transfer coefficient [W.m-2.K-1]": cooling_w_per_k / CELL.surface_m2,
         },
         new_keys=True,
@@ -188,14 +225,21 @@ def parameter_values(
     return pv
 
 
-def electrode_area_m2() -> float:
-    pv = parameter_values()
+def thermal_mass_j_per_k(physics: str | Physics = BASE) -> float:
+    """The physics cell's lumped m c [J/K]: Table 1's, times the parameterisation's factor."""
+    return CELL.thermal_mass_j_per_k * physics_named(physics).heat_capacity
+
+
+def electrode_area_m2(physics: str | Physics = BASE) -> float:
+    pv = parameter_values(physics=physics)
     return float(pv["Electrode height [m]"] * pv["Electrode width [m]"])
 
 
-def soc_stoichiometries(soc: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
+def soc_stoichiometries(
+    soc: NDArray[np.float64], physics: str | Physics = BASE
+) -> tuple[NDArray, NDArray]:
     """(graphite x_n, LFP x_p) at rest for each SOC (linear between the eSOH limits)."""
-    pv = parameter_values()
+    pv = parameter_values(physics=physics)
     full = pv.set_initial_state(1.0, inplace=False)
     empty = pv.set_initial_state(0.0, inplace=False)
     cn = "Initial concentration in negative electrode [mol.m-3]"
@@ -208,7 +252,11 @@ def soc_stoichiometries(soc: NDArray[np.float64]) -> tuple[NDArray, NDArray]:
     return xn, xp
 
 
-def entropic_coefficient_v_per_k(soc: NDArray[np.float64]) -> NDArray[np.float64]:
+def entropic_coefficient_v_per_k(
+    soc: NDArray[np.float64], physics: str | Physics = BASE
+) -> NDArray[np.float64]:
     """Cell dOCV/dT [V/K] at rest vs SOC: dU_p/dT(x_p) - dU_n/dT(x_n)."""
-    xn, xp = soc_stoichiometries(soc)
-    return np.asarray(lfp_entropic_v_per_k(xp) - graphite_entropic_v_per_k(xn), dtype=float)
+    ph = physics_named(physics)
+    xn, xp = soc_stoichiometries(soc, ph)
+    dudt = lfp_entropic_v_per_k(xp) - graphite_entropic_v_per_k(xn)
+    return np.asarray(ph.entropic * dudt, dtype=float)

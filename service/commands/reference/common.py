@@ -13,6 +13,7 @@ import numpy as np
 
 from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
+from packtherm.models.reference.physics import BASE, PHYSICS
 from packtherm.service.errors import UserError
 from packtherm.service.extras import require
 from packtherm.service.reference_cache import cache_key, copy_from_cache, store_in_cache
@@ -35,7 +36,18 @@ def add_common_options(p: argparse.ArgumentParser) -> None:
         default=dfn.DEFAULT_MODEL,
         help=f"PyBaMM model (default {dfn.DEFAULT_MODEL}; SPMe is ~4x faster, ~1 mV off)",
     )
+    add_physics_option(p)
     p.add_argument("--no-cache", action="store_true", help="solve even if a cached file exists")
+
+
+def add_physics_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--physics",
+        choices=tuple(PHYSICS),
+        default=BASE,
+        help=f"parameterisation of the physics cell (default {BASE}; the others: "
+        "models/reference/physics.py, each with its reason)",
+    )
 
 
 def add_ambient_option(p: argparse.ArgumentParser) -> None:
@@ -90,9 +102,14 @@ def solve_cached(
 ) -> tuple[dfn.ReferenceRun, float] | None:
     """Copy `out` from the cache, or solve, write and cache it; None when cached.
 
-    The cache key is `fields` plus the model, the parameter version and PyBaMM's version.
+    The cache key is `fields` plus the model, the parameter version and PyBaMM's version,
+    and a parameterisation other than `base` by its name and factors (`base` keeps the
+    keys its files were cached under before there were others).
     A solver failure is a one-line error naming `what`. Returns (run, solve seconds).
     """
+    physics = PHYSICS[args.physics]
+    if not physics.is_base:
+        fields = {**fields, "physics": {"name": physics.name, **physics.factors()}}
     key = cache_key(
         {**fields, "model": args.model, "version": ref.PARAMETER_VERSION,
          "pybamm": require_pybamm()}

@@ -87,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         lambda: dfn.run_profile(
             log["time_s"], log["current_a"] / pack.parallel, log["ambient_c"], args.cooling,
             initial_soc=soc0, initial_temp_c=float(log["temp_c"][0]), kind=args.model,
+            physics=args.physics,
         ),
         str(source),
         drive_table,
@@ -95,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     run, seconds = solved
     print(
-        f"{out}: {run.model} cell in {pack.series}S{pack.parallel}P, hA {args.cooling:g} W/K, "
+        f"{out}: {run.model} cell ({args.physics}) in {pack.series}S{pack.parallel}P, hA {args.cooling:g} W/K, "
         f"{run.time_s[-1] - run.time_s[0]:.0f} s of drive in {seconds:.1f} s; "
         f"cell {run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V "
         f"({excursions(run.voltage_v)} samples outside {ref.VOLTAGE_MIN_V}-{ref.VOLTAGE_MAX_V} V), "

@@ -55,7 +55,9 @@ def run(args: argparse.Namespace) -> int:
         args,
         out,
         fields,
-        lambda: dfn.run_hppc(args.ambient, args.cooling, args.model, proto, stops),
+        lambda: dfn.run_hppc(
+            args.ambient, args.cooling, args.model, proto, stops, args.physics
+        ),
         f"HPPC ({args.protocol}) at {args.ambient:g} degC",
         lambda run: (write_hppc_log, run.hppc_log(str(out)).to_table()),
     )  # fmt: skip
@@ -63,7 +65,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     run, seconds = solved
     print(
-        f"{out}: {run.model} HPPC ({args.protocol}) at {args.ambient:g} °C, hA {args.cooling:g} W/K, "
+        f"{out}: {run.model} HPPC ({args.protocol}, physics {args.physics}) at {args.ambient:g} °C, hA {args.cooling:g} W/K, "
         f"{run.time_s[-1] / 3600:.2f} h in {seconds:.1f} s; "
         f"{run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V "
         f"({excursions(run.voltage_v)} samples outside {ref.VOLTAGE_MIN_V}-{ref.VOLTAGE_MAX_V} V), "

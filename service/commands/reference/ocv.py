@@ -54,7 +54,9 @@ def run(args: argparse.Namespace) -> int:
         out,
         {"what": "ocv", "protocol": repr(protocol), "sample_s": args.sample,
          "ambient_c": args.ambient, "cooling_w_per_k": args.cooling},
-        lambda: dfn.run_ocv_test(args.ambient, args.cooling, args.model, protocol, args.sample),
+        lambda: dfn.run_ocv_test(
+            args.ambient, args.cooling, args.model, protocol, args.sample, args.physics
+        ),
         f"OCV test at {args.ambient:g} degC",
         lambda run: (write_hppc_log, run.hppc_log(str(out)).to_table()),
     )  # fmt: skip
@@ -62,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
         return 0
     run, seconds = solved
     print(
-        f"{out}: {run.model} C/{1 / args.rate:g} OCV test at {args.ambient:g} °C, hA "
+        f"{out}: {run.model} C/{1 / args.rate:g} OCV test (physics {args.physics}) at {args.ambient:g} °C, hA "
         f"{args.cooling:g} W/K, {run.time_s[-1] / 3600:.1f} h in {seconds:.1f} s; "
         f"{run.voltage_v.min():.3f}-{run.voltage_v.max():.3f} V, "
         f"{run.temp_c.min():.2f}-{run.temp_c.max():.2f} °C, SOC down to {run.soc.min():.3f}"

@@ -10,23 +10,24 @@ from packtherm.models.reference import dfn
 from packtherm.models.reference import parameters as ref
 from packtherm.models.reference import sanity as sn
 
-from .common import require_pybamm
+from .common import add_physics_option, require_pybamm
 
 
 def register(rsub: argparse._SubParsersAction) -> None:
     s = rsub.add_parser("sanity", help="print capacity, resistance and dOCV/dT checks")
     s.add_argument("--model", choices=dfn.MODEL_KINDS, default=dfn.DEFAULT_MODEL)
+    add_physics_option(s)
     s.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
     require_pybamm()
     t0 = time.perf_counter()
-    n = sn.sanity_numbers(args.model)
+    n = sn.sanity_numbers(args.model, args.physics)
     print(
-        f"reference cell: PyBaMM {args.model}, Prada2013 LFP scaled to {ref.CAPACITY_AH:g} Ah "
-        f"(electrode area {ref.electrode_area_m2():.3f} m2), "
-        f"m c = {ref.CELL.thermal_mass_j_per_k:.1f} J/K"
+        f"reference cell: PyBaMM {args.model}, Prada2013 LFP scaled to {ref.CAPACITY_AH:g} Ah, "
+        f"physics {args.physics} (electrode area {ref.electrode_area_m2(args.physics):.3f} m2), "
+        f"m c = {ref.thermal_mass_j_per_k(args.physics):.1f} J/K"
     )
     print(
         f"\ncapacity at 25 degC, CC discharge from SOC 1 (OCV {ref.VOLTAGE_MAX_V} V) to "
