@@ -17,10 +17,20 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numpy.typing import NDArray
 
 from packtherm.models.cell.params import CellParameters
+from packtherm.models.units import KELVIN
+
+from .config import EstimatorConfig
+from .layout import StatePositions
 
 _SOC_GRID = np.linspace(0.0, 1.0, 1001)
+# a soaked pack's sensor sits within ~1 mK of its cells, not exactly on them: a correlation
+# of exactly 1 between the two leaves P singular until a reading arrives (found by the fuzz
+# test: a soaked start with a lagging sensor and no reading yet)
+SOAK_LEAD_VAR_K2 = 1e-6
+LOAD_LEAD_VAR_K2 = 0.01  # under load a lagging sensor may trail the cell by ~0.1 K
 
 
 def soc_from_ocv(
@@ -53,3 +63,83 @@ def soc_from_ocv(
 
 def is_at_rest(cell_current_a: float, capacity_ah: float, rest_current_c: float) -> bool:
     return abs(cell_current_a) <= rest_current_c * capacity_ah
+
+
+def start_state(
+    cell: CellParameters,
+    cfg: EstimatorConfig,
+    at: StatePositions,
+    n: int,
+    i_cell: float,
+    cell_v: float,
+    reading_k: float,
+    bms: float,
+    ambient_k: float,
+    kept: NDArray[np.float64] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], bool] | None:
+    """(x, P, soaked) from one tick's measurements (module docstring); None if they cannot
+    start the filter. `kept`, a running state, restarts it keeping what was learned: the
+    factors and the sensor offset (their prior variance restored; the voltage and BMS
+    biases restart with the rest), and its SOC where nothing else gives one."""
+    at_rest = i_cell == i_cell and is_at_rest(i_cell, cell.capacity_ah, cfg.rest_current_c)
+    soaked = at_rest and ambient_k == ambient_k
+    use_reading = cfg.use_temp_sensor and reading_k == reading_k
+    if not (use_reading or soaked):
+        return None
+    t_guess_k = ambient_k if soaked else reading_k
+    if cfg.init_soc_from_bms and bms == bms:
+        soc = min(max(bms, 0.0), 1.0)
+        soc_var = cfg.soc_bms_noise**2 + cfg.soc_bms_bias_sigma**2
+    elif cell_v == cell_v and i_cell == i_cell:
+        soc, sd = soc_from_ocv(
+            cell, cell_v, t_guess_k - KELVIN, i_cell, cfg.voltage_noise_v, cfg.soc_init_sigma
+        )
+        soc_var = sd * sd
+    elif kept is not None:
+        soc, soc_var = float(kept[at.soc]), cfg.soc_init_sigma**2
+    else:
+        return None
+    x = np.zeros(n)
+    p = np.zeros((n, n))
+    x[at.soc], p[at.soc, at.soc] = soc, soc_var
+    # relaxed at rest; under load anywhere between relaxed and settled (|I| R_k)
+    i_abs = abs(i_cell) if i_cell == i_cell else 0.0
+    (_, r1, r2, _, _), _ = cell.rc_at(soc, t_guess_k - KELVIN, i_abs)
+    p[at.u_rc1_v, at.u_rc1_v] = cfg.u_rc_init_sigma_v**2 + (i_abs * r1) ** 2
+    p[at.u_rc2_v, at.u_rc2_v] = cfg.u_rc_init_sigma_v**2 + (i_abs * r2) ** 2
+    # (position, prior sigma, kept on a restart): the factors start with ln f = 0, at the
+    # cell file's values (the estimate runs on the central point, `process.central_transform`)
+    priors = (
+        (at.ln_r_scale, cfg.r_scale_init_sigma, True),
+        (at.ln_cooling_scale, cfg.cooling_scale_init_sigma, True),
+        (at.ln_capacity_scale, cfg.capacity_scale_init_sigma, True),
+        (at.sensor_offset_k, cfg.sensor_offset_sigma_k, True),
+        (at.voltage_bias_v, cfg.voltage_bias_sigma_v, False),
+        (at.soc_bms_bias, cfg.soc_bms_bias_sigma, False),
+    )
+    for i, sd, keep in priors:
+        if i is not None:
+            x[i] = kept[i] if kept is not None and keep else 0.0
+            p[i, i] = sd * sd
+    if soaked:
+        set_temperature(x, p, at, t_guess_k, cfg.soak_sigma_k**2, SOAK_LEAD_VAR_K2)
+    else:
+        set_temperature(x, p, at, t_guess_k, band_variance(cfg), LOAD_LEAD_VAR_K2)
+    return x, p, soaked
+
+
+def band_variance(cfg: EstimatorConfig) -> float:
+    """A start from one reading alone: its band's variance plus the noise."""
+    return cfg.sensor_step_k**2 / 12.0 + cfg.sensor_noise_k**2
+
+
+def set_temperature(x, p, at: StatePositions, temp_k: float, var: float, lead_var: float) -> None:
+    """Cell (and sensor) temperature start: the sensor sits where the cell is, the cell
+    ahead of a lagging sensor by up to `lead_var` (about 1 mK for a soaked pack)."""
+    x[at.temp_k], p[at.temp_k, at.temp_k] = temp_k, var
+    its = at.sensor_temp_k
+    if its is not None:
+        x[its] = temp_k
+        p[its, its] = var
+        p[at.temp_k, its] = p[its, at.temp_k] = var
+        p[at.temp_k, at.temp_k] = var + lead_var

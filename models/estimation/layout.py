@@ -11,11 +11,34 @@ never make a resistance or an hA negative, and a random walk in ln is a relative
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 from .config import EstimatorConfig
 
 CELL_STATES = ("soc", "u_rc1_v", "u_rc2_v", "temp_k")
+
+
+@dataclass(frozen=True, slots=True)
+class StatePositions:
+    """Where each state sits in the state vector x; None where the layout does not hold it.
+    The cell's four states are always first."""
+
+    soc: int
+    u_rc1_v: int
+    u_rc2_v: int
+    temp_k: int
+    ln_r_scale: int | None
+    ln_cooling_scale: int | None
+    ln_capacity_scale: int | None
+    sensor_temp_k: int | None
+    sensor_offset_k: int | None
+    voltage_bias_v: int | None
+    soc_bms_bias: int | None
+
+    @property
+    def sensed_temp_k(self) -> int:
+        """The temperature the sensor reads: its own (lagged) one, else the cell's."""
+        return self.temp_k if self.sensor_temp_k is None else self.sensor_temp_k
 
 
 @dataclass(frozen=True)
@@ -52,3 +75,8 @@ class StateLayout:
     def index(self, name: str) -> int | None:
         """Position of a state, or None when this layout does not hold it."""
         return self.names.index(name) if name in self.names else None
+
+    @property
+    def positions(self) -> StatePositions:
+        """Every state's position by name."""
+        return StatePositions(**{f.name: self.index(f.name) for f in fields(StatePositions)})
