@@ -51,6 +51,9 @@ def estimate_payload(
         "soc_sigma_pct": _num(100.0 * est.soc_sigma, 3),
         "r_scale": _num(est.r_scale, 5),
         "cooling_scale": _num(est.cooling_scale, 5),
+        "heat_scale": _num(est.heat_scale, 5),
+        "consistency_nis": _num(est.consistency_nis, 3),
+        "model_distrusted": est.model_distrusted,
         "temp_sensor_c": _num(x.temp_c, 3),
         "current_a": _num(x.current_a, 2),
         "voltage_v": _num(x.voltage_v, 2),
@@ -97,6 +100,18 @@ def precool_payload(
         "scenario": scenario,
         **advice.to_dict(),
         "switches": switches,
+    }
+
+
+def consistency(summary: dict[str, Any]) -> dict[str, Any]:
+    """The estimator's consistency report (`ModelTrust.summary`) as JSON (NaN as null)."""
+    last = summary["last_widening"]
+    return {
+        **summary,
+        "temp_nis_mean": _num(summary["temp_nis_mean"], 3),
+        "last_widening": None
+        if last is None
+        else {k: (v if isinstance(v, str) else _num(v, 6)) for k, v in last.items()},
     }
 
 

@@ -149,7 +149,9 @@ class Pipeline:
                     self.counters.forecast_errors += 1
             main = forecasts.get(self.config.advice_scenario)
             if main is not None:
-                advice = self.advisor.update(main.temps_c, float(self._tick), main.start_temp_c)
+                advice = self.advisor.update(
+                    main.temps_c, float(self._tick), main.start_temp_c, est.temp_sigma_k
+                )
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 
     def _tecm_state(self) -> TecmState | None:

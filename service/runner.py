@@ -367,6 +367,8 @@ class Runner:
                 "resets": est.resets,
                 "r_scale": payloads._num(est.r_scale, 5),
                 "cooling_scale": payloads._num(est.cooling_scale, 5),
+                "heat_scale": payloads._num(est.heat_scale, 5),
+                "consistency": payloads.consistency(p.estimator.trust.summary()),
                 "counters": dict(p.estimator.counters),
             },
             "forecast_errors": p.counters.forecast_errors,

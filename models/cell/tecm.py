@@ -250,6 +250,7 @@ class Tecm:
         params_at: tuple[float, float] | None = None,
         ocv_temp_k: float | None = None,
         capacity_scale: float | NDArray[np.float64] = 1.0,
+        heat_scale: float | NDArray[np.float64] = 1.0,
     ) -> TecmSteps:
         """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
 
@@ -263,6 +264,8 @@ class Tecm:
           or mis-identified cell's resistance, with its time constants kept; the heat
           follows;
         - `cooling_scale` multiplies hA, `capacity_scale` the capacity (a faded cell);
+        - `heat_scale` multiplies the heat that warms the cell (the returned heat is the
+          model's own): a heat model's error, whether in the heat made or the heat capacity;
         - `params_at=(soc, temp_k)` looks R, C, R0 at the end current and dOCV/dT up once
           at that point for all states instead of at each state's own: one lookup, and a
           state's temperature cannot change its resistance. With one time constant per
@@ -301,13 +304,14 @@ class Tecm:
         q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
         q_rev = -i_mean * temp0 * docv
         q = q_irr + q_rev
+        warming = q * np.asarray(heat_scale, dtype=float)
         soc1 = soc - i_mean * dt_s / (self._q_as * np.asarray(capacity_scale, dtype=float))
         if self.cooling_w_per_k > 0.0:
             x = self.cooling_w_per_k * np.asarray(cooling_scale, dtype=float) * dt_s / self._mc
             decay, gain = thermal_step_factors_many(x)
-            temp1 = ambient_k + (temp0 - ambient_k) * decay + q * dt_s / self._mc * gain
+            temp1 = ambient_k + (temp0 - ambient_k) * decay + warming * dt_s / self._mc * gain
         else:  # insulated: thermal_step_factors(0) = (1, 1)
-            temp1 = temp0 + q * dt_s / self._mc
+            temp1 = temp0 + warming * dt_s / self._mc
         if ocv_temp_k is None:
             ocv = cell.ocv_at_many(soc1, temp1 - KELVIN)
         else:

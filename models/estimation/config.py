@@ -36,6 +36,8 @@ class EstimatorConfig:
     sensor_offset_k: float = 0.0  # known offset, taken off every reading
     sensor_offset_sigma_k: float = 0.0  # > 0: learn an unknown offset with this prior sigma
     edge_sigma_k: float = 0.01  # where a changed reading puts the truth, about the band edge
+    band_exit_sigma_k: float = 0.1  # where an unchanged reading puts a value the model has
+    # carried out of its band: inside, by as much as the model's error since the last change
     band_update: str = "auto"  # "edge": a changed reading is a crossing of the band edge, an
     # estimate that left the band is pulled to the edge it crossed, nothing inside; "soft":
     # each reading's noise-softened band as a likelihood (a flickering, noisy sensor);
@@ -66,6 +68,7 @@ class EstimatorConfig:
     q_ln_r_scale: float = 2e-4  # 1/sqrt(s), random walk of ln(resistance factor): ageing is slow
     q_ln_cooling_scale: float = 2e-3  # 1/sqrt(s), random walk of ln(cooling factor)
     q_ln_capacity_scale: float = 1e-4  # 1/sqrt(s), random walk of ln(capacity factor)
+    q_ln_heat_scale: float = 5e-4  # 1/sqrt(s), random walk of ln(heat factor)
     q_sensor_offset_k: float = 0.0  # K/sqrt(s), drift of a learned offset
     # --- initial uncertainty
     soak_sigma_k: float = 0.1  # a pack at rest sits at ambient within this
@@ -73,17 +76,21 @@ class EstimatorConfig:
     r_scale_init_sigma: float = 0.3  # of ln(resistance factor)
     cooling_scale_init_sigma: float = 0.5  # of ln(cooling factor)
     capacity_scale_init_sigma: float = 0.05  # of ln(capacity factor)
+    heat_scale_init_sigma: float = 0.1  # of ln(heat factor): a cell file's heat is not the cell's
     soc_init_sigma: float = 0.1  # a given start (resume, or a start from OCV under load)
     # --- which parameters are learned; their sane band
     learn_r_scale: bool = True
     learn_cooling: bool = True  # only where the TECM has cooling (hA > 0)
     learn_capacity: bool = True
+    learn_heat_scale: bool = True  # a factor on the heat that warms the cell (model error)
     r_scale_min: float = 0.3
     r_scale_max: float = 3.0
     cooling_scale_min: float = 0.1
     cooling_scale_max: float = 10.0
     capacity_scale_min: float = 0.5
     capacity_scale_max: float = 1.5
+    heat_scale_min: float = 0.5
+    heat_scale_max: float = 2.0
     # --- guards
     rest_current_c: float = 0.05  # |cell current| below this C-rate counts as at rest
     max_current_c: float = 20.0  # a |cell current| above this C-rate is not a measurement
@@ -91,6 +98,9 @@ class EstimatorConfig:
     nis_window_ticks: int = 30  # divergence test: NIS summed over this many ticks ...
     nis_p: float = 1e-6  # ... above its chi-square quantile 1 - nis_p
     divergence_ticks: int = 10  # ... for this many ticks in a row re-initialises
+    trust_gate_sigma: float = 3.0  # a temperature innovation beyond this many sigma widens P
+    trust_window: int = 20  # the consistency figure: mean NIS of this many sensor updates
+    distrust_hold_s: float = 600.0  # the model stays distrusted this long after a widening
     # --- unscented transform (Merwe scaled sigma points)
     ukf_alpha: float = 1.0
     ukf_beta: float = 2.0
@@ -127,22 +137,24 @@ class EstimatorConfig:
 
 _NON_NEGATIVE = (
     "sensor_step_k", "sensor_noise_k", "sensor_lag_s", "sensor_offset_sigma_k", "edge_sigma_k",
+    "band_exit_sigma_k",
     "q_soc", "q_soc_rel", "q_u_rc_v", "q_temp_k", "q_temp_rel", "q_ln_r_scale",
     "q_ln_cooling_scale", "q_sensor_offset_k", "rest_current_c", "current_hold_s",
     "voltage_bias_sigma_v", "q_voltage_bias_v", "q_ln_capacity_scale", "soc_bms_bias_sigma",
-    "bms_soc_fresh_s",
+    "bms_soc_fresh_s", "q_ln_heat_scale", "distrust_hold_s",
 )  # fmt: skip
 _POSITIVE = (
     "voltage_noise_v", "soc_bms_noise", "soak_sigma_k", "u_rc_init_sigma_v",
     "r_scale_init_sigma", "cooling_scale_init_sigma", "soc_init_sigma", "r_scale_min",
     "cooling_scale_min", "ukf_alpha", "max_current_c", "capacity_scale_init_sigma",
-    "capacity_scale_min", "soc_bms_bias_tau_s", "flicker_window_s",
+    "capacity_scale_min", "soc_bms_bias_tau_s", "flicker_window_s", "heat_scale_init_sigma",
+    "heat_scale_min", "trust_gate_sigma",
 )  # fmt: skip
 _BOOLS = (
     "use_voltage", "use_temp_sensor", "use_soc_bms", "init_soc_from_bms", "learn_r_scale",
-    "learn_cooling", "voltage_corrects_rc", "learn_capacity",
+    "learn_cooling", "voltage_corrects_rc", "learn_capacity", "learn_heat_scale",
 )  # fmt: skip
-_INTS = ("nis_window_ticks", "divergence_ticks", "flicker_count")
+_INTS = ("nis_window_ticks", "divergence_ticks", "flicker_count", "trust_window")
 
 
 def validate(c: EstimatorConfig) -> None:
@@ -185,6 +197,11 @@ def validate(c: EstimatorConfig) -> None:
         raise EstimatorConfigError(
             "capacity_scale_min < 1 < capacity_scale_max required, got "
             f"{c.capacity_scale_min} and {c.capacity_scale_max}"
+        )
+    if not c.heat_scale_min < 1.0 < c.heat_scale_max:
+        raise EstimatorConfigError(
+            "heat_scale_min < 1 < heat_scale_max required, got "
+            f"{c.heat_scale_min} and {c.heat_scale_max}"
         )
     if not 0.0 < c.nis_p < 0.5:
         raise EstimatorConfigError(f"nis_p must be in (0, 0.5), got {c.nis_p}")

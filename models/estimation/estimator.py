@@ -35,13 +35,14 @@ from .layout import StateLayout
 from .process import ProcessModel
 from .sensor import band_distance, band_of
 from .temperature_update import TemperatureUpdate
+from .trust import ModelTrust
 from .unscented import SigmaPoints, ensure_spd
 from .updates import update_bms, update_voltage, voltage_frozen
 
 COUNTERS = (
     "ticks", "predicted", "skipped_ticks", "resets", "spd_repairs", "edge_updates",
     "band_updates", "implausible", "numeric_restarts", "flickers", "band_turned_soft",
-    *(f"{k}_missing" for k in ESTIMATOR_INPUTS),
+    "model_widenings", *(f"{k}_missing" for k in ESTIMATOR_INPUTS),
 )  # fmt: skip
 # variance floors, only to catch a degenerate P: an RC branch whose R vanishes (R2 at some
 # SOC levels) has a truly tiny variance, which is no reason for a repair
@@ -61,7 +62,8 @@ class Estimator:
         self.ages_s = dict.fromkeys(ESTIMATOR_INPUTS, math.inf)
         self._sigma_points = SigmaPoints(n, cfg.ukf_alpha, cfg.ukf_beta, cfg.ukf_kappa)
         self._process = ProcessModel(tecm, cfg, at, n)
-        self._temperature = TemperatureUpdate(cfg, at, self.counters)
+        self.trust = ModelTrust(cfg, at, self.counters)
+        self._temperature = TemperatureUpdate(cfg, at, self.counters, self.trust)
         self._guard = DivergenceGuard(cfg.nis_window_ticks, cfg.nis_p, cfg.divergence_ticks)
         self._plausible = plausible_ranges(tecm, cfg)
         self._bands = [  # (position, lowest and highest ln f) of each learned factor
@@ -70,6 +72,7 @@ class Estimator:
                 (at.ln_r_scale, cfg.r_scale_min, cfg.r_scale_max),
                 (at.ln_cooling_scale, cfg.cooling_scale_min, cfg.cooling_scale_max),
                 (at.ln_capacity_scale, cfg.capacity_scale_min, cfg.capacity_scale_max),
+                (at.ln_heat_scale, cfg.heat_scale_min, cfg.heat_scale_max),
             )
             if i is not None
         ]
@@ -81,6 +84,7 @@ class Estimator:
         self.current_end_a = 0.0  # cell current at the end of the last tick (the next start)
         self.current_valid_a = 0.0  # last valid cell current (held over a dropout)
         self.ambient_k = NAN
+        self._reading_k = NAN  # this tick's reading, which the published temperature uses
         self._last = self._estimate({}, 0.0)
 
     # ------------------------------------------------------------------ the 1 Hz entry point
@@ -128,6 +132,8 @@ class Estimator:
         if reading == reading:  # kelvin from here on, the known offset taken off
             reading += KELVIN - cfg.sensor_offset_k
         self._temperature.watch_flicker(reading if cfg.use_temp_sensor else NAN, dt)
+        self.trust.tick(dt)
+        self._reading_k = reading if cfg.use_temp_sensor else NAN
         bms = soc_bms / 100.0 if soc_bms == soc_bms else NAN
         i_cell = i1 if current_ok else NAN
 
@@ -159,6 +165,7 @@ class Estimator:
             self._draw(), sp.wm, sp.wc, self.x, self.current_end_a, i1, dt, rms,
             self.ambient_k, not current_ok,
         )  # fmt: skip
+        moved_k = pred.x[self.at.sensed_temp_k] - self.x[self.at.sensed_temp_k]
         self.x, self.P = x, p = pred.x, pred.P
         nis, dof = 0.0, 0
         if cfg.use_voltage and current_ok and cell_v == cell_v:
@@ -171,7 +178,7 @@ class Estimator:
             innov["voltage_v"] = nu
             nis, dof = nis + nis_v, dof + 1
         if cfg.use_temp_sensor and reading == reading:
-            nu, nis_t = self._temperature.update(x, p, reading)
+            nu, nis_t = self._temperature.update(x, p, reading, moved_k)
             innov["temp_k"] = nu
             nis, dof = nis + nis_t, dof + 1
         if cfg.use_soc_bms and bms == bms:
@@ -263,9 +270,12 @@ class Estimator:
         resets = self.counters["resets"]
         if not self.initialised:
             return not_initialised(self.ages_s, resets)
+        published = self._temperature.band_posterior(self.x, self.P, self._reading_k)
+        consistency = (self.trust.nis_mean, self.trust.distrusted)
         return build_estimate(
-            self.x, self.P, self.at, self.config.sensor_offset_k, innov, nis, self.ages_s, resets
-        )
+            self.x, self.P, self.at, published, self.config.sensor_offset_k, innov, nis,
+            self.ages_s, resets, consistency,
+        )  # fmt: skip
 
     @property
     def estimate(self) -> Estimate:
@@ -274,12 +284,12 @@ class Estimator:
 
     def to_dict(self) -> dict[str, Any]:
         """The full state as plain JSON types (`persistence`)."""
-        return persistence.to_dict(self, self._guard, self._temperature)
+        return persistence.to_dict(self, self._guard, self._temperature, self.trust)
 
     @classmethod
     def from_dict(cls, d: dict[str, Any], tecm: Tecm) -> Estimator:
         """Resume from `to_dict` output; the layout must match this TECM and config."""
         est = cls(tecm, persistence.config_of(d))
-        persistence.load(est, d, est._guard, est._temperature)
+        persistence.load(est, d, est._guard, est._temperature, est.trust)
         est._last = est._estimate({}, 0.0)
         return est

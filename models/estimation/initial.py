@@ -113,6 +113,7 @@ def start_state(
         (at.ln_r_scale, cfg.r_scale_init_sigma, True),
         (at.ln_cooling_scale, cfg.cooling_scale_init_sigma, True),
         (at.ln_capacity_scale, cfg.capacity_scale_init_sigma, True),
+        (at.ln_heat_scale, cfg.heat_scale_init_sigma, True),
         (at.sensor_offset_k, cfg.sensor_offset_sigma_k, True),
         (at.voltage_bias_v, cfg.voltage_bias_sigma_v, False),
         (at.soc_bms_bias, cfg.soc_bms_bias_sigma, False),

@@ -2,10 +2,11 @@
 
 Always the cell's [soc, u_rc1_v, u_rc2_v, temp_k]; then, as the configuration and the
 TECM ask, ln of the resistance factor, ln of the cooling factor (only where there is
-cooling to scale), ln of the capacity factor (a faded cell), the sensor's own temperature (a lagged sensor) and the sensor's offset
-(an unknown offset to learn), a slow bias of the
-model's voltage (OCV error; only beside a BMS SOC) and the BMS SOC's own slowly wandering
-error. The factors are held as logarithms so that a sigma point can
+cooling to scale), ln of the capacity factor (a faded cell), ln of a factor on the heat
+that warms the cell (the heat model's own error: heat made, heat capacity), the sensor's
+own temperature (a lagged sensor) and the sensor's offset (an unknown offset to learn), a
+slow bias of the model's voltage (OCV error; only beside a BMS SOC) and the BMS SOC's own
+slowly wandering error. The factors are held as logarithms so that a sigma point can
 never make a resistance or an hA negative, and a random walk in ln is a relative one.
 """
 
@@ -30,6 +31,7 @@ class StatePositions:
     ln_r_scale: int | None
     ln_cooling_scale: int | None
     ln_capacity_scale: int | None
+    ln_heat_scale: int | None
     sensor_temp_k: int | None
     sensor_offset_k: int | None
     voltage_bias_v: int | None
@@ -54,6 +56,8 @@ class StateLayout:
             names.append("ln_cooling_scale")
         if config.learn_capacity:
             names.append("ln_capacity_scale")
+        if config.learn_heat_scale:
+            names.append("ln_heat_scale")
         if config.sensor_lag_s > 0:
             names.append("sensor_temp_k")
         if config.sensor_offset_sigma_k > 0:

@@ -65,12 +65,13 @@ class ProcessModel:
         r_scale = _factor_of(sig, at.ln_r_scale)
         cooling_scale = _factor_of(sig, at.ln_cooling_scale)
         capacity_scale = _factor_of(sig, at.ln_capacity_scale)
+        heat_scale = _factor_of(sig, at.ln_heat_scale)
         amb = ambient_k if ambient_k == ambient_k else x[at.temp_k]
         res = self.tecm.step_many(
             sig[:, at.soc], sig[:, at.u_rc1_v], sig[:, at.u_rc2_v], sig[:, at.temp_k],
             current0_a, current1_a, dt, amb, rms_a, r_scale, cooling_scale,
             params_at=(min(max(x[at.soc], 0.0), 1.0), x[at.temp_k]), ocv_temp_k=x[at.temp_k],
-            capacity_scale=capacity_scale,
+            capacity_scale=capacity_scale, heat_scale=heat_scale,
         )  # fmt: skip
         if cell_t0 is not None:
             its = at.sensor_temp_k
@@ -106,6 +107,7 @@ class ProcessModel:
             (at.ln_r_scale, cfg.q_ln_r_scale),
             (at.ln_cooling_scale, cfg.q_ln_cooling_scale),
             (at.ln_capacity_scale, cfg.q_ln_capacity_scale),
+            (at.ln_heat_scale, cfg.q_ln_heat_scale),
             (at.sensor_offset_k, cfg.q_sensor_offset_k),
             (at.voltage_bias_v, cfg.q_voltage_bias_v),
         ):

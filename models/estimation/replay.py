@@ -69,9 +69,9 @@ class ReplayResult:
 
 COLUMNS = (
     "time_s", "temp_true_c", "temp_sensor_c", "temp_open_loop_c", "temp_est_c",
-    "temp_est_sigma_k", "soc_true_pct", "soc_bms_pct", "soc_open_loop_pct", "soc_est_pct",
+    "temp_est_sigma_k", "temp_filter_c", "temp_filter_sigma_k", "soc_true_pct", "soc_bms_pct", "soc_open_loop_pct", "soc_est_pct",
     "soc_est_sigma_pct", "r_scale_est", "cooling_scale_est", "capacity_scale_est",
-    "sensor_offset_est_k",
+    "heat_scale_est", "sensor_offset_est_k", "consistency_nis", "model_distrusted",
     "innovation_voltage_mv", "resets",
 )  # fmt: skip
 
@@ -132,11 +132,16 @@ def replay_drive(
         if e.initialised:
             out["temp_est_c"][k] = e.temp_c
             out["temp_est_sigma_k"][k] = e.temp_sigma_k
+            out["temp_filter_c"][k] = e.temp_filter_c
+            out["temp_filter_sigma_k"][k] = e.temp_filter_sigma_k
             out["soc_est_pct"][k] = 100.0 * e.soc
             out["soc_est_sigma_pct"][k] = 100.0 * e.soc_sigma
             out["r_scale_est"][k] = e.r_scale
             out["cooling_scale_est"][k] = e.cooling_scale
             out["capacity_scale_est"][k] = e.capacity_scale
+            out["heat_scale_est"][k] = e.heat_scale
+            out["consistency_nis"][k] = e.consistency_nis
+            out["model_distrusted"][k] = float(e.model_distrusted)
             out["sensor_offset_est_k"][k] = e.sensor_offset_k
             out["innovation_voltage_mv"][k] = 1e3 * e.innovations.get("voltage_v", math.nan)
             out["resets"][k] = e.resets
@@ -218,6 +223,10 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "estimate_sigma_check": _sigma_check(
                 out["temp_est_c"][sl] - truth, out["temp_est_sigma_k"][sl]
             ),
+            "filter": _errors(out["temp_filter_c"][sl] - truth),
+            "filter_sigma_check": _sigma_check(
+                out["temp_filter_c"][sl] - truth, out["temp_filter_sigma_k"][sl]
+            ),
             "temp_rise_k": float(np.max(truth) - truth[0]),
         },
         "soc_pct": {
@@ -242,6 +251,8 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "cooling_scale_sigma": e.cooling_scale_sigma,
             "capacity_scale": e.capacity_scale,
             "capacity_scale_sigma": e.capacity_scale_sigma,
+            "heat_scale": e.heat_scale,
+            "heat_scale_sigma": e.heat_scale_sigma,
             "sensor_offset_k": e.sensor_offset_k,
         },
         "resets": est.counters["resets"],

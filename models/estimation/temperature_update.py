@@ -8,6 +8,17 @@ flicker at an edge is read by its noise-softened band instead (`soft`, `sensor.b
 `auto` starts with the edge update and turns soft when the readings flicker
 (`sensor.FlickerWatch`). The measured quantity is the sensor's own temperature (lagged, if
 the layout holds one) plus its learned offset.
+
+A crossing happened somewhere within the tick: at its end the value lies past the edge by
+up to what the temperature moved in the tick, so the edge measurement sits half of that
+past the edge with that spread's variance (a twelfth of its square) besides the noise and
+`edge_sigma_k`. Every informative update first goes through `trust.ModelTrust`'s gate.
+
+`band_posterior` is what the filter publishes: its own Gaussian belief restricted to this
+tick's band (the exact posterior of a Gaussian prior given one quantised reading). Inside
+the band the filter's state is left as it is (repeated readings are not new information),
+but when its uncertainty is as wide as the band, the published value moves towards the
+band's middle, where a reading is, on average, closest to the truth.
 """
 
 from __future__ import annotations
@@ -20,7 +31,8 @@ from numpy.typing import NDArray
 
 from .config import EstimatorConfig
 from .layout import StatePositions
-from .sensor import FlickerWatch, band_distance, band_of, band_site
+from .sensor import FlickerWatch, band_distance, band_of, band_site, truncated_moments
+from .trust import ModelTrust
 from .unscented import scalar_update
 
 NAN = math.nan
@@ -30,8 +42,14 @@ class TemperatureUpdate:
     """The sensor's update and what it remembers between ticks (its last reading, the
     band mode, the flicker watch)."""
 
-    def __init__(self, config: EstimatorConfig, at: StatePositions, counters: dict[str, int]):
-        self.config, self.at, self.counters = config, at, counters
+    def __init__(
+        self,
+        config: EstimatorConfig,
+        at: StatePositions,
+        counters: dict[str, int],
+        trust: ModelTrust,
+    ):
+        self.config, self.at, self.counters, self.trust = config, at, counters, trust
         self.band_mode = config.band_mode
         self.flicker = FlickerWatch(config.sensor_step_k, config.flicker_window_s)
         self.previous_reading_k = NAN  # last tick's reading, NaN if it had none
@@ -63,44 +81,62 @@ class TemperatureUpdate:
         return pxz, float(m), float(pxz[i] + (pxz[j] if j is not None else 0.0))
 
     def update(
-        self, x: NDArray[np.float64], p: NDArray[np.float64], reading: float
+        self, x: NDArray[np.float64], p: NDArray[np.float64], reading: float, moved_k: float = 0.0
     ) -> tuple[float, float]:
-        """Apply one reading (kelvin, known offset off) in place: (innovation, NIS)."""
+        """Apply one reading (kelvin, known offset off) in place: (innovation, NIS).
+        `moved_k`: how far the measured temperature moved in the tick's prediction."""
         cfg = self.config
         pxz, m, s2 = self.measured(x, p)
         noise2 = cfg.sensor_noise_k**2
         q = cfg.sensor_step_k
         if q <= 0.0:
-            s = s2 + max(noise2, 1e-8)
-            nu = reading - m
-            scalar_update(x, p, pxz, s, nu)
-            return nu, nu * nu / s
+            return self._apply(x, p, pxz, s2 + max(noise2, 1e-8), reading - m)
         prev = self.previous_reading_k
         edge_mode = self.band_mode == "edge"
         if edge_mode and prev == prev and abs(abs(reading - prev) - q) < 1e-6 * q:
             self.counters["edge_updates"] += 1
-            s = s2 + noise2 + cfg.edge_sigma_k**2
-            nu = 0.5 * (reading + prev) - m
-            scalar_update(x, p, pxz, s, nu)
-            return nu, nu * nu / s
+            spread = abs(moved_k)
+            past = 0.5 * spread if reading > prev else -0.5 * spread
+            s = s2 + noise2 + cfg.edge_sigma_k**2 + spread * spread / 12.0
+            return self._apply(x, p, pxz, s, 0.5 * (reading + prev) + past - m)
         low, high = band_of(reading, q)
         d = band_distance(m, low, high)
         if edge_mode:
             if d != 0.0:  # the estimate has left the band: the value is at the edge it crossed
                 self.counters["band_updates"] += 1
-                s = s2 + noise2 + cfg.edge_sigma_k**2
-                scalar_update(x, p, pxz, s, -d)
-                return -d, d * d / s
+                return self._apply(x, p, pxz, s2 + noise2 + cfg.band_exit_sigma_k**2, -d)
             return 0.0, 0.0
         g, h = band_site(m, low, high, max(math.sqrt(noise2), 1e-3 * q))
         if h * s2 < 1e-9:  # a reading that agrees with the estimate: nothing new
             return 0.0, 0.0
         self.counters["band_updates"] += 1
         r = 1.0 / h  # the site as a pseudo-measurement z = m + g/H of variance 1/H
-        nu = g * r
-        s = s2 + r
+        return self._apply(x, p, pxz, s2 + r, g * r)
+
+    def _apply(self, x, p, pxz, s: float, nu: float) -> tuple[float, float]:
+        """The trust gate, then the scalar update: (innovation, NIS before any widening)."""
+        nis = nu * nu / s
+        s = self.trust.gate(p, pxz, s, nu)
         scalar_update(x, p, pxz, s, nu)
-        return nu, nu * nu / s
+        return nu, nis
+
+    def band_posterior(
+        self, x: NDArray[np.float64], p: NDArray[np.float64], reading: float
+    ) -> tuple[float, float]:
+        """(mean, variance) of the cell temperature given the filter's x, P and this tick's
+        reading's band (module docstring); the filter's own where there is no band."""
+        i = self.at.temp_k
+        q = self.config.sensor_step_k
+        if q <= 0.0 or reading != reading:
+            return float(x[i]), float(p[i, i])
+        pxz, m, s2 = self.measured(x, p)
+        s_y = s2 + self.config.sensor_noise_k**2
+        if not s_y > 0.0:
+            return float(x[i]), float(p[i, i])
+        low, high = band_of(reading, q)
+        mean_y, var_y = truncated_moments(m, math.sqrt(s_y), low, high)
+        k = pxz[i] / s_y
+        return float(x[i] + k * (mean_y - m)), float(p[i, i] - k * k * (s_y - var_y))
 
     def to_dict(self) -> dict[str, Any]:
         prev = self.previous_reading_k

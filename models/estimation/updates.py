@@ -17,10 +17,12 @@ from .layout import StateLayout, StatePositions
 from .unscented import cross_covariance, scalar_update
 
 # what the voltage never corrects: a temperature corrected by voltage takes the TECM's
-# millivolt errors as heat; the cooling, capacity and sensor states are the temperature
-# sensor's and the BMS SOC's to teach (the capacity: the BMS SOC against the coulomb count)
+# millivolt errors as heat; the cooling, heat, capacity and sensor states are the
+# temperature sensor's and the BMS SOC's to teach (the capacity: the BMS SOC against the
+# coulomb count)
 _NOT_BY_VOLTAGE = (
     "temp_k", "ln_cooling_scale", "sensor_temp_k", "sensor_offset_k", "ln_capacity_scale",
+    "ln_heat_scale",
 )  # fmt: skip
 
 

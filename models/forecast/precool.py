@@ -16,6 +16,15 @@ For a forecast T(t), t = 1..H s, and a limit T_lim (default 35 degC, the top of 
   (P = C_pack x excess / 1 s: 40 kW for 0.07 K on a 160S5P bus pack), which no chiller
   can and no controller should be told.
 
+The forecast starts from the estimate, whose temperature is uncertain by its sigma (the
+estimator's calibrated one), and over a two-minute horizon a start error carries on almost
+unchanged (the pack's thermal time constant is an hour). So the advice is made on the
+forecast raised by `sigma_margin` x sigma: with the default 2, the pack is below what the
+advice assumes with about 98 % confidence, where a forecast taken at its word would leave
+it at 50 % on the limit. An estimator that distrusts its model has a wide sigma, and the
+advice then starts earlier; one that knows the temperature to a few mK changes nothing.
+The forecast's own error is not in that sigma (the NARX's is measured in docs/forecast.md).
+
 The recommendation switches on when the forecast reaches the limit and off only once the
 peak has fallen `hysteresis_k` below it, each state held at least `min_on_s` / `min_off_s`
 (a 1 Hz forecast wobbling around the limit would otherwise toggle the chiller).
@@ -50,13 +59,14 @@ class PrecoolSettings:
     min_on_s: float = 60.0
     min_off_s: float = 30.0
     min_power_w: float = 1000.0  # the least a recommendation asks for (module docstring)
+    sigma_margin: float = 2.0  # advise on the forecast + this many of the estimate's sigma
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.limit_c) and -40.0 <= self.limit_c <= 100.0):
             raise PrecoolSettingsError(
                 f"limit_c: must be within -40..100 degC, got {self.limit_c!r}"
             )
-        for name in ("hysteresis_k", "min_on_s", "min_off_s", "min_power_w"):
+        for name in ("hysteresis_k", "min_on_s", "min_off_s", "min_power_w", "sigma_margin"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise PrecoolSettingsError(f"{name}: must be a finite number >= 0, got {v!r}")
@@ -69,12 +79,13 @@ class Advice:
     recommend: bool
     changed: bool  # the recommendation switched this tick
     limit_c: float
-    peak_c: float
+    peak_c: float  # the forecast's own peak (without the margin)
     peak_in_s: int
-    crossing_in_s: int | None  # first second at or above the limit, None if not within H
+    crossing_in_s: int | None  # first second the forecast + margin reaches the limit, or None
     cooling_power_w: float  # what is asked: 0 while off, at least min_power_w while on
     required_power_w: float  # extra pack cooling that holds the forecast at the ceiling
     reason: str
+    margin_k: float = 0.0  # added to the forecast: sigma_margin x the estimate's sigma
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -88,6 +99,7 @@ class Advice:
             "cooling_power_w": round(self.cooling_power_w, 1),
             "required_power_w": round(self.required_power_w, 1),
             "reason": self.reason,
+            "margin_k": round(self.margin_k, 4),
         }
 
 
@@ -127,13 +139,21 @@ class PrecoolAdvisor:
         self.switches = 0
 
     def update(
-        self, temps_c: NDArray[np.float64], now_s: float, start_c: float | None = None
+        self,
+        temps_c: NDArray[np.float64],
+        now_s: float,
+        start_c: float | None = None,
+        sigma_k: float = 0.0,
     ) -> Advice:
-        """The advice for a forecast made at `now_s` from `start_c` degC."""
+        """The advice for a forecast made at `now_s` from `start_c` degC, an estimate of
+        1-sigma `sigma_k` (an unknown sigma, NaN, adds no margin)."""
         s = self.settings
+        margin = s.sigma_margin * sigma_k if sigma_k == sigma_k and sigma_k > 0 else 0.0
+        start = None if start_c is None else start_c + margin
         peak, peak_in, crossing, power = assess(
-            temps_c, s.limit_c, self.pack_thermal_mass_j_per_k, start_c
-        )
+            np.asarray(temps_c, dtype=float) + margin, s.limit_c,
+            self.pack_thermal_mass_j_per_k, start,
+        )  # fmt: skip
         held_for = now_s - self.since_s
         if not self.recommend:
             want = crossing is not None
@@ -156,7 +176,12 @@ class PrecoolAdvisor:
             self.recommend, self.since_s = want, now_s
             self.switches += 1
         asked = max(power, s.min_power_w) if want else 0.0
-        return Advice(want, changed, s.limit_c, peak, peak_in, crossing, asked, power, reason)
+        if margin:
+            reason += f" (forecast + {s.sigma_margin:g} sigma of the estimate, {margin:.2f} K)"
+        return Advice(  # the forecast's own peak; the crossing and powers are with the margin
+            want, changed, s.limit_c, peak - margin, peak_in, crossing, asked, power, reason,
+            margin,
+        )  # fmt: skip
 
     def to_dict(self) -> dict[str, Any]:
         return {

@@ -63,12 +63,13 @@ PHYSICS: dict[str, Physics] = {
         Physics(
             "slow-kinetics",
             "another lot with larger particles and a thinner coating: solid diffusion and "
-            "charge transfer slower (more polarisation and irreversible heat), a stronger "
+            "charge transfer 25-30 % slower (more polarisation and irreversible heat; at half "
+            "the diffusivity the HPPC's end of charge at 15 degC passes 4 V), a stronger "
             "entropic heat, a heavier can",
-            graphite_diffusivity=0.6,
-            lfp_diffusivity=0.5,
-            graphite_exchange_current=0.7,
-            lfp_exchange_current=0.6,
+            graphite_diffusivity=0.7,
+            lfp_diffusivity=0.7,
+            graphite_exchange_current=0.75,
+            lfp_exchange_current=0.7,
             entropic=1.3,
             heat_capacity=1.04,
         ),
