@@ -56,15 +56,31 @@ def rc_step_scaled(u0, i0, i1, r, c, dt, scale):
 
     U(t) = u0 phi(t) + scale psi(t), phi the free decay of 1 V and psi the forced response
     of (r, c), so U at the end is linear and the integral of U^2 quadratic in (u0, scale):
-    three scalar `rc_step`s give their coefficients for all elements at once.
+    their coefficients are `rc_step`'s formulas for the free decay and the forced response,
+    computed once for all elements (with one exp; tested against `rc_step`).
     """
-    u_forced, sq_forced = rc_step(0.0, i0, i1, r, c, dt)
-    decay, sq_free = rc_step(1.0, 0.0, 0.0, r, c, dt)
-    _, sq_both = rc_step(1.0, i0, i1, r, c, dt)
-    cross = sq_both - sq_forced - sq_free  # 2 * integral of phi psi
+    tau = r * c
+    a = dt / tau
+    decay = math.exp(-a)
+    e1 = -math.expm1(-a)  # 1 - e^{-a}
+    k = r * (i1 - i0) / dt
+    b = r * i0 - k * tau  # psi(t) = -b e^{-t/tau} + b + k t
+    u_forced = r * i0 * e1 + r * (i1 - i0) * (1.0 - e1 / a)
+    sq_free = -0.5 * tau * math.expm1(-2.0 * a)  # integral of phi^2
+    int_e = tau * e1
+    int_te = tau * tau * (e1 - a * decay)
+    phi_psi = -b * sq_free + b * int_e + k * int_te
+    sq_forced = (
+        b * b * sq_free
+        - 2.0 * b * b * int_e
+        - 2.0 * b * k * int_te
+        + b * b * dt
+        + b * k * dt * dt
+        + k * k * dt * dt * dt / 3.0
+    )
     return (
         u0 * decay + scale * u_forced,
-        u0 * (u0 * sq_free + scale * cross) + scale * scale * sq_forced,
+        u0 * (u0 * sq_free + scale * (2.0 * phi_psi)) + scale * scale * sq_forced,
     )
 
 

@@ -22,7 +22,6 @@ from packtherm.models.cell.tecm import Tecm
 from .config import EstimatorConfig
 from .layout import StatePositions
 from .sensor import lag_step
-from .unscented import unscented_transform
 
 
 @dataclass(frozen=True, slots=True)
@@ -136,8 +135,11 @@ def central_transform(sig, wm, wc, q_diag) -> tuple[NDArray[np.float64], NDArray
     away from an open loop that was right (measured: 15.0 against 2.4 mK RMSE on a cooled
     bus drive with a 1 degC sensor; 1.8 mK with the central point).
     """
-    x_mean, p_ut = unscented_transform(sig, wm, wc, np.diag(q_diag))
+    x_mean = wm @ sig  # filterpy's `unscented_transform`, without its checks and np.diag
+    dev = sig - x_mean
+    p_ut = (dev.T * wc) @ dev
     x = sig[0].copy()
     d = x - x_mean
     p_ut += d[:, None] * d
+    p_ut.flat[:: len(x) + 1] += q_diag
     return x, p_ut

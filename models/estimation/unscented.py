@@ -3,19 +3,21 @@
 filterpy's `UnscentedKalmanFilter` calls the process model once per sigma point in a
 Python loop (~240 us a tick of its own here); the estimator instead steps all sigma points
 through one vectorised `Tecm.step_many` and uses filterpy's `MerweScaledSigmaPoints`
-(weights) and `unscented_transform` (mean and covariance) around it. This module holds
-what sits between them: the sigma points drawn without a Python loop, the cross
-covariance, the scalar Kalman updates the measurements need, and the guard that keeps P
-symmetric positive definite.
+weights around it (the mean and covariance as filterpy's `unscented_transform` computes
+them: `process.central_transform`, tested against it). This module holds what sits
+between them: the sigma points drawn without a Python loop, the cross covariance, the
+scalar Kalman updates the measurements need, and the guard that keeps P symmetric
+positive definite.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from filterpy.kalman import MerweScaledSigmaPoints, unscented_transform
+from filterpy.kalman import MerweScaledSigmaPoints
 from numpy.typing import NDArray
+from scipy.linalg.lapack import dpotrf
 
-__all__ = ["SigmaPoints", "ensure_spd", "scalar_update", "unscented_transform"]
+__all__ = ["SigmaPoints", "ensure_spd", "scalar_update"]
 
 
 class SigmaPoints:
@@ -35,7 +37,11 @@ class SigmaPoints:
         The same points as filterpy's `MerweScaledSigmaPoints.sigma_points` (tested),
         without its per-state loop; raises numpy.linalg.LinAlgError if P is not SPD.
         """
-        u = np.linalg.cholesky(self._gamma2 * p).T  # upper factor, rows are the offsets
+        # LAPACK's Cholesky directly: numpy.linalg.cholesky's checks and wrapping cost three
+        # times the factorisation of an 11 x 11 matrix
+        u, info = dpotrf(self._gamma2 * p, lower=0, clean=1)  # upper factor: rows are offsets
+        if info != 0:
+            raise np.linalg.LinAlgError(f"P is not positive definite (LAPACK potrf info {info})")
         s = self._buf
         n = self.n
         s[0] = x

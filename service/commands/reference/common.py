@@ -92,6 +92,18 @@ def excursions(voltage_v: np.ndarray) -> int:
     return int(np.count_nonzero((voltage_v < ref.VOLTAGE_MIN_V) | (voltage_v > ref.VOLTAGE_MAX_V)))
 
 
+def request_key(fields: dict[str, Any], model: str, physics: str, pybamm_version: str) -> str:
+    """The cache key of a request: its `fields`, the model, the parameter version, PyBaMM's
+    version, and a parameterisation other than `base` by its name and factors (`base`
+    keeps the keys its files were cached under before there were others)."""
+    ph = PHYSICS[physics]
+    if not ph.is_base:
+        fields = {**fields, "physics": {"name": ph.name, **ph.factors()}}
+    return cache_key(
+        {**fields, "model": model, "version": ref.PARAMETER_VERSION, "pybamm": pybamm_version}
+    )
+
+
 def solve_cached(
     args: argparse.Namespace,
     out: Path,
@@ -102,18 +114,10 @@ def solve_cached(
 ) -> tuple[dfn.ReferenceRun, float] | None:
     """Copy `out` from the cache, or solve, write and cache it; None when cached.
 
-    The cache key is `fields` plus the model, the parameter version and PyBaMM's version,
-    and a parameterisation other than `base` by its name and factors (`base` keeps the
-    keys its files were cached under before there were others).
+    The cache key is `request_key`'s.
     A solver failure is a one-line error naming `what`. Returns (run, solve seconds).
     """
-    physics = PHYSICS[args.physics]
-    if not physics.is_base:
-        fields = {**fields, "physics": {"name": physics.name, **physics.factors()}}
-    key = cache_key(
-        {**fields, "model": args.model, "version": ref.PARAMETER_VERSION,
-         "pybamm": require_pybamm()}
-    )  # fmt: skip
+    key = request_key(fields, args.model, args.physics, require_pybamm())
     if not args.no_cache:
         try:
             cached = copy_from_cache(key, out)
