@@ -84,3 +84,27 @@ def test_a_pack_already_above_the_limit_gets_the_power_that_stops_the_rise():
     # below the limit now, the start changes nothing: the limit is the ceiling
     below = ramp(34.0, 0.02)
     assert assess(below, 35.0, C_PACK, start_c=34.0)[3] == assess(below, 35.0, C_PACK)[3]
+
+
+def test_the_advice_is_made_on_the_forecast_plus_k_sigma_of_the_estimate():
+    """A forecast peaking 0.1 K below the limit from an estimate of 0.08 K sigma: taken at
+    its word it needs no cooling; with the default 2 sigma it reaches the limit, the
+    crossing and the power are those of the raised forecast, and the peak reported is the
+    forecast's own. An unknown sigma adds nothing; a sure estimate changes nothing."""
+    temps = ramp(34.5, 0.4 / 120)  # peak 34.9 at 120 s
+    plain = PrecoolAdvisor(PrecoolSettings(), C_PACK).update(temps, 0.0, 34.5)
+    assert not plain.recommend and plain.margin_k == 0.0
+    adv = PrecoolAdvisor(PrecoolSettings(), C_PACK).update(temps, 0.0, 34.5, sigma_k=0.08)
+    assert adv.recommend and adv.margin_k == pytest.approx(0.16)
+    raised = temps + 0.16
+    _, _, crossing, power = assess(raised, 35.0, C_PACK, 34.66)
+    assert adv.crossing_in_s == crossing and adv.required_power_w == pytest.approx(power)
+    assert adv.peak_c == pytest.approx(34.9) and "2 sigma" in adv.reason
+    assert adv.to_dict()["margin_k"] == pytest.approx(0.16)
+    for sigma in (float("nan"), 0.0):
+        a = PrecoolAdvisor(PrecoolSettings(), C_PACK).update(temps, 0.0, 34.5, sigma_k=sigma)
+        assert not a.recommend and a.margin_k == 0.0
+    off = PrecoolAdvisor(PrecoolSettings(sigma_margin=0.0), C_PACK)
+    assert not off.update(temps, 0.0, 34.5, sigma_k=0.08).recommend
+    with pytest.raises(PrecoolSettingsError, match="sigma_margin"):
+        PrecoolSettings(sigma_margin=-1.0)

@@ -49,7 +49,7 @@ class ModelTrust:
         """Record an informative update's NIS; widen P (and P_xz) in place if it is beyond
         the gate. Returns the innovation's variance after it."""
         nis = nu * nu / s
-        self._nis.append(nis)
+        self._nis.append(float(nis))
         if not nis > self._gate:
             return s
         add = nu * nu / self._gate - s
@@ -59,14 +59,14 @@ class ModelTrust:
             pxz[i] += add
         self.counters["model_widenings"] += 1
         self.since_widened_s = 0.0
-        self.last_widening = {"innovation_k": nu, "sigma_before_k": math.sqrt(s),
-                              "variance_added_k2": add}  # fmt: skip
+        self.last_widening = {"innovation_k": float(nu), "sigma_before_k": math.sqrt(s),
+                              "variance_added_k2": float(add)}  # fmt: skip
         return s + add
 
     @property
     def nis_mean(self) -> float:
         """The consistency figure: mean NIS of the recent informative updates (NaN: none)."""
-        return sum(self._nis) / len(self._nis) if self._nis else math.nan
+        return float(sum(self._nis)) / len(self._nis) if self._nis else math.nan
 
     @property
     def distrusted(self) -> bool:
