@@ -101,7 +101,7 @@ def load(
 def _with_new_states(x, p, saved: list[str], names: list[str], cfg: EstimatorConfig):
     """A /1 state's x and P with the states it lacks inserted at their priors."""
     missing = [n for n in names if n not in saved]
-    if any(n not in _NEW_IN_V2 for n in missing):
+    if any(n not in _NEW_IN_V2 for n in missing) or any(n not in names for n in saved):
         return x, p, saved  # another layout: refused by the caller, naming both
     order = [saved.index(n) if n in saved else -1 for n in names]
     x1 = np.zeros(len(names))
@@ -114,4 +114,4 @@ def _with_new_states(x, p, saved: list[str], names: list[str], cfg: EstimatorCon
         for b, j in enumerate(order):
             if j >= 0:
                 p1[a, b] = p[i, j]
-    return x1, p1, [n for n, i in zip(names, order, strict=True) if i >= 0 or n in missing]
+    return x1, p1, names
