@@ -36,13 +36,12 @@ class EstimatorConfig:
     sensor_offset_k: float = 0.0  # known offset, taken off every reading
     sensor_offset_sigma_k: float = 0.0  # > 0: learn an unknown offset with this prior sigma
     edge_sigma_k: float = 0.01  # where a changed reading puts the truth, about the band edge
-    band_exit_sigma_k: float = 0.1  # where an unchanged reading puts a value the model has
-    # carried out of its band: inside, by as much as the model's error since the last change
     band_update: str = "auto"  # "edge": a changed reading is a crossing of the band edge, an
     # estimate that left the band is pulled to the edge it crossed, nothing inside; "soft":
     # each reading's noise-softened band as a likelihood (a flickering, noisy sensor);
     # "auto": soft if sensor_noise_k > 0.05 sensor_step_k and > 0.02 K, else edge until the
     # readings have flickered flicker_count times, then soft
+    publish: str = "posterior"  # TEMPORARY experiment switch: filter | clip | posterior
     flicker_window_s: float = 2.0  # a one-step change undone within this is a flicker
     flicker_count: int = 1  # ... and this many of them make "auto" soft
     # --- other measurements
@@ -137,7 +136,6 @@ class EstimatorConfig:
 
 _NON_NEGATIVE = (
     "sensor_step_k", "sensor_noise_k", "sensor_lag_s", "sensor_offset_sigma_k", "edge_sigma_k",
-    "band_exit_sigma_k",
     "q_soc", "q_soc_rel", "q_u_rc_v", "q_temp_k", "q_temp_rel", "q_ln_r_scale",
     "q_ln_cooling_scale", "q_sensor_offset_k", "rest_current_c", "current_hold_s",
     "voltage_bias_sigma_v", "q_voltage_bias_v", "q_ln_capacity_scale", "soc_bms_bias_sigma",
@@ -170,7 +168,7 @@ def validate(c: EstimatorConfig) -> None:
         if f.name in _BOOLS or f.name in _INTS:
             continue
         v = getattr(c, f.name)
-        if f.name == "band_update":
+        if f.name in ("band_update", "publish"):
             continue
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise EstimatorConfigError(f"{f.name} must be a finite number, got {v!r}")

@@ -1,10 +1,11 @@
 """The temperature sensor's Kalman update: what a quantised reading says, tick by tick.
 
 A reading that changed by one step places the value at the band edge between the two
-steps (the `edge` update); one that did not confines it to the band: an estimate outside
-it is pulled to the edge it crossed, nothing happens inside (a reading that agrees with the
-estimate says nothing new, however often it repeats). A noisy sensor whose readings
-flicker at an edge is read by its noise-softened band instead (`soft`, `sensor.band_site`);
+steps (the `edge` update); one that did not confines it to the band: nothing happens
+inside (a reading that agrees with the estimate says nothing new, however often it
+repeats), and an estimate outside it is put back on the edge it crossed without P
+shrinking (`_project`). A noisy sensor whose readings flicker at an edge is read by its
+noise-softened band instead (`soft`, `sensor.band_site`);
 `auto` starts with the edge update and turns soft when the readings flicker
 (`sensor.FlickerWatch`). The measured quantity is the sensor's own temperature (lagged, if
 the layout holds one) plus its learned offset.
@@ -102,9 +103,9 @@ class TemperatureUpdate:
         low, high = band_of(reading, q)
         d = band_distance(m, low, high)
         if edge_mode:
-            if d != 0.0:  # the estimate has left the band: the value is at the edge it crossed
+            if d != 0.0:  # the estimate has left the band: put it back on the edge it crossed
                 self.counters["band_updates"] += 1
-                return self._apply(x, p, pxz, s2 + noise2 + cfg.band_exit_sigma_k**2, -d)
+                return self._project(x, p, pxz, s2, noise2, d)
             return 0.0, 0.0
         g, h = band_site(m, low, high, max(math.sqrt(noise2), 1e-3 * q))
         if h * s2 < 1e-9:  # a reading that agrees with the estimate: nothing new
@@ -112,6 +113,20 @@ class TemperatureUpdate:
         self.counters["band_updates"] += 1
         r = 1.0 / h  # the site as a pseudo-measurement z = m + g/H of variance 1/H
         return self._apply(x, p, pxz, s2 + r, g * r)
+
+    def _project(self, x, p, pxz, s2: float, noise2: float, d: float) -> tuple[float, float]:
+        """An estimate `d` outside the band of an unchanged reading: the mean moves so the
+        measured temperature sits on the edge (and the states correlated with it by their
+        share), P is left as it is. The reading says the value has not crossed; it does not
+        say where below the edge it is, and pulled there tick after tick as a measurement,
+        P shrank to millikelvin while the value stayed 0.1 K below the edge (tune drive
+        s53, case c). Returns (innovation, NIS), after the trust gate."""
+        s = s2 + noise2
+        nis = d * d / s
+        s2 = self.trust.gate(p, pxz, s, -d) - noise2
+        if s2 > 0.0:
+            x -= pxz * (d / s2)
+        return -d, nis
 
     def _apply(self, x, p, pxz, s: float, nu: float) -> tuple[float, float]:
         """The trust gate, then the scalar update: (innovation, NIS before any widening)."""
@@ -134,6 +149,12 @@ class TemperatureUpdate:
         if not s_y > 0.0:
             return float(x[i]), float(p[i, i])
         low, high = band_of(reading, q)
+        mode = self.config.publish
+        if mode == "filter":
+            return float(x[i]), float(p[i, i])
+        if mode == "clip":
+            d = band_distance(m, low - 3 * self.config.sensor_noise_k, high + 3 * self.config.sensor_noise_k)
+            return float(x[i] - (pxz[i] / s2 if s2 > 0 else 1.0) * d), float(p[i, i])
         mean_y, var_y = truncated_moments(m, math.sqrt(s_y), low, high)
         k = pxz[i] / s_y
         return float(x[i] + k * (mean_y - m)), float(p[i, i] - k * k * (s_y - var_y))

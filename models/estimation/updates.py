@@ -22,7 +22,7 @@ from .unscented import cross_covariance, scalar_update
 # coulomb count)
 _NOT_BY_VOLTAGE = (
     "temp_k", "ln_cooling_scale", "sensor_temp_k", "sensor_offset_k", "ln_capacity_scale",
-    "ln_heat_scale",
+    "ln_heat_scale", "soc_bms_bias",
 )  # fmt: skip
 
 
