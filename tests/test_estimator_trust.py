@@ -1,5 +1,5 @@
-"""What the filter publishes and how it watches its own model: the band posterior, the trust
-gate and its consistency figure, and a state saved before them (schema /1) resuming."""
+"""How the filter reads an unchanged reading and watches its own model: a band exit, the
+trust gate and its consistency figure, and a state saved before them (schema /1) resuming."""
 
 from __future__ import annotations
 
@@ -29,26 +29,21 @@ def _soaked(sigma_k: float, reading: float = 25.0) -> Estimator:
     return est
 
 
-def test_published_temperature_is_the_filters_belief_given_this_ticks_band():
-    """Sure of itself, inside the band: the filter's own value. Unsure (sigma 3 K): the
-    reading's band decides, its middle with the band's spread (q / sqrt 12). In between the
-    exact posterior of a Gaussian given the band: pulled inwards near an edge."""
-    sure = _soaked(0.01).estimate
-    assert sure.temp_c == pytest.approx(sure.temp_filter_c, abs=1e-9) == pytest.approx(25.0)
-    assert sure.temp_sigma_k == pytest.approx(0.01, rel=1e-3)
-    unsure = _soaked(0.1)
-    t = unsure.at.temp_k
-    unsure.x[t] = 25.4 + KELVIN  # the filter's belief off the band's middle, and wide
-    unsure.P[t, :] = unsure.P[:, t] = 0.0
-    unsure.P[t, t] = 9.0
-    e = unsure.step(1.0, 0.0, NAN, NAN, 25.0, 60.0, 25.0)
-    assert e.temp_filter_c == pytest.approx(25.4, abs=0.01)
-    assert e.temp_c == pytest.approx(25.0, abs=0.01)
-    assert e.temp_sigma_k == pytest.approx(1 / math.sqrt(12), rel=0.02)
-    edge = _soaked(0.2, reading=25.0)  # soaked at 25.0, sigma 0.2: a band 2.5 sigma wide
-    est = edge.step(1.0, 0.0, NAN, 3.3 * 160, 25.0, 60.0, 25.0)
-    assert est.temp_c == pytest.approx(25.0, abs=1e-6)  # symmetric: the middle stays
-    assert est.temp_sigma_k < est.temp_filter_sigma_k  # ... and the tails are cut
+def test_an_estimate_out_of_its_band_goes_back_to_the_edge_and_keeps_its_sigma():
+    """The reading has not changed: the value has not crossed the edge, but the reading
+    does not say how far below it the value is. The estimate is put back on the edge; its
+    sigma stays what the model says (pulled there as a measurement tick after tick, it had
+    shrunk to millikelvin while the value was 0.1 K below the edge)."""
+    est = _soaked(0.1)
+    t = est.at.temp_k
+    sigmas = []
+    for _ in range(30):
+        est.x[t] = 25.62 + KELVIN  # the model carries it past the edge each tick
+        e = est.step(1.0, 0.0, NAN, NAN, 25.0, 60.0, 25.0)
+        sigmas.append(e.temp_sigma_k)
+        assert e.temp_c == pytest.approx(25.5, abs=1e-9)
+    assert est.counters["band_updates"] == 30 and est.counters["edge_updates"] == 0
+    assert min(sigmas) >= 0.099  # a soaked start's 0.1 K, never less
 
 
 def test_an_old_state_resumes_with_the_heat_factor_at_its_prior():

@@ -15,7 +15,7 @@ cooled (hA 0.42, 1 and 2 W/K per cell), the 160S20P pack.
 
 Splits. `tune` drives may be used to choose the estimator's settings; `test` drives never
 are (the bench's default and the figures in docs/estimator.md). The route seeds of the
-two never meet (tune 51-58, test 61-68), and `lean-electrolyte` is test only: a physics
+two never meet (tune 51-57, test 61-69), and `lean-electrolyte` is test only: a physics
 no setting was chosen on. DIR/manifest.json lists every drive (recipe, split, physics,
 duration, temperature rise, sha256) and every cell file with the HPPC it came from.
 
@@ -105,6 +105,7 @@ RECIPES: tuple[Recipe, ...] = (
     _bus("tune", "160S5P", "aggressive", 35, 0.0, 52, 0.80),
     _bus("tune", "160S5P", "gentle", 15, 1.0, 53, 0.85),
     _bus("tune", "160S5P", "aggressive", 40, 2.0, 54, 0.75, charge=True),
+    _bus("tune", "160S5P", "aggressive", 25, 0.0, 57, 0.90, scale=2),
     _bus("tune", "160S20P", "aggressive", 25, 0.0, 55, 0.90),
     _bus("tune", "160S20P", "gentle", 45, 0.0, 56, 0.70),
     _nedc("tune", "160S5P", "gentle", 15, 0.42, 0.85),
@@ -116,6 +117,7 @@ RECIPES: tuple[Recipe, ...] = (
     _bus("test", "160S5P", "aggressive", 45, 2.0, 64, 0.70, scale=2),
     _bus("test", "160S5P", "gentle", 20, 0.0, 65, 0.75, scale=2),
     _bus("test", "160S5P", "aggressive", 30, 1.0, 68, 0.65),
+    _bus("test", "160S5P", "aggressive", 15, 0.0, 69, 0.95, scale=2),
     _bus("test", "160S20P", "aggressive", 15, 0.0, 66, 0.85),
     _bus("test", "160S20P", "gentle", 40, 0.0, 67, 0.60, charge=True),
     _nedc("test", "160S20P", "gentle", 25, 0.0, 0.90),
@@ -227,7 +229,8 @@ def write_manifest(work: Path, physics: Sequence[str]) -> dict[str, Any]:
         csv = work / p / f"{r.name}.csv"
         if csv.exists():
             rows.append({"name": f"{p}/{r.name}", "physics": p, "csv": f"{p}/{r.name}.csv",
-                         **dataclasses.asdict(r), **_drive_stats(csv, r)})  # fmt: skip
+                         **dataclasses.asdict(r), **_drive_stats(csv, r),
+                         "sha256": _sha(csv)})  # fmt: skip
     manifest = {
         "about": "estimator test set: physics of other parameterisations, a cell identified "
         "from each one's HPPC (tools/estimator_testset.py); tune drives may choose settings, "

@@ -41,13 +41,14 @@ class EstimatorConfig:
     # each reading's noise-softened band as a likelihood (a flickering, noisy sensor);
     # "auto": soft if sensor_noise_k > 0.05 sensor_step_k and > 0.02 K, else edge until the
     # readings have flickered flicker_count times, then soft
-    publish: str = "posterior"  # TEMPORARY experiment switch: filter | clip | posterior
     flicker_window_s: float = 2.0  # a one-step change undone within this is a flicker
     flicker_count: int = 1  # ... and this many of them make "auto" soft
     # --- other measurements
     voltage_noise_v: float = 0.004  # cell voltage: sensor and TECM model error together
     soc_bms_noise: float = 0.003  # BMS SOC's white part, as a fraction (resolution, jitter)
-    soc_bms_bias_sigma: float = 0.005  # > 0: its slowly wandering error, a Gauss-Markov state
+    soc_bms_bias_sigma: float = 0.008  # > 0: its slowly wandering error, a Gauss-Markov state
+    # (wider than the bench BMS's 0.5 %: one drive's SOC error is one draw of that wander,
+    # and the sigma must hold per drive; docs/estimator.md)
     soc_bms_bias_tau_s: float = 600.0  # ... with this correlation time
     use_voltage: bool = True
     voltage_corrects_rc: bool = False  # let the voltage correct U_RC1/U_RC2 (their heat!)
@@ -168,7 +169,7 @@ def validate(c: EstimatorConfig) -> None:
         if f.name in _BOOLS or f.name in _INTS:
             continue
         v = getattr(c, f.name)
-        if f.name in ("band_update", "publish"):
+        if f.name == "band_update":
             continue
         if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
             raise EstimatorConfigError(f"{f.name} must be a finite number, got {v!r}")

@@ -1,8 +1,6 @@
 """What one tick of the estimator gives the 1 Hz loop and the forecaster: `Estimate`.
 
-The published temperature and its sigma are the filter's belief combined with this tick's
-reading's band (`TemperatureUpdate.band_posterior`); the filter's own state is beside it
-(`temp_filter_c`). With it come the consistency figure (the mean NIS of the recent
+With the state and its 1-sigma come the consistency figure (the mean NIS of the recent
 temperature updates, about 1 when the model is as good as the filter believes) and
 whether the filter distrusts its model (`trust.ModelTrust`).
 """
@@ -47,8 +45,6 @@ class Estimate:
     nis: float  # this tick's normalised innovation squared, summed over measurements
     heat_scale: float  # learned factor on the heat that warms the cell (1 where not learned)
     heat_scale_sigma: float
-    temp_filter_c: float  # the filter's own state, before this tick's band (temp_c)
-    temp_filter_sigma_k: float
     consistency_nis: float  # mean NIS of the recent temperature updates (NaN: none yet)
     model_distrusted: bool  # the temperature readings lately said the model was worse
 
@@ -58,7 +54,7 @@ def not_initialised(ages_s: dict[str, float], resets: int) -> Estimate:
     n = NAN
     return Estimate(
         False, n, n, n, n, n, n, n, n, n, n, n, n, n, {}, dict(ages_s), resets, 0.0, n, n, n,
-        n, n, False,
+        False,
     )  # fmt: skip
 
 
@@ -66,7 +62,6 @@ def build_estimate(
     x: NDArray[np.float64],
     p: NDArray[np.float64],
     at: StatePositions,
-    published: tuple[float, float],
     known_offset_k: float,
     innov: dict[str, float],
     nis: float,
@@ -74,8 +69,7 @@ def build_estimate(
     resets: int,
     consistency: tuple[float, bool],
 ) -> Estimate:
-    """The estimate of a running filter's state x, P; `published` the temperature (K) and
-    its variance given this tick's reading, `consistency` (mean NIS, distrusted)."""
+    """The estimate of a running filter's state x, P; `consistency` (mean NIS, distrusted)."""
     r, r_sd = factor(x, p, at.ln_r_scale)
     c, c_sd = factor(x, p, at.ln_cooling_scale)
     q, q_sd = factor(x, p, at.ln_capacity_scale)
@@ -83,8 +77,8 @@ def build_estimate(
     off = float(x[at.sensor_offset_k]) if at.sensor_offset_k is not None else known_offset_k
     return Estimate(
         True,
-        published[0] - KELVIN,
-        math.sqrt(max(published[1], 0.0)),
+        float(x[at.temp_k]) - KELVIN,
+        math.sqrt(p[at.temp_k, at.temp_k]),
         float(x[at.soc]),
         math.sqrt(p[at.soc, at.soc]),
         float(x[at.u_rc1_v]),
@@ -102,8 +96,6 @@ def build_estimate(
         float(nis),
         h,
         h_sd,
-        float(x[at.temp_k]) - KELVIN,
-        math.sqrt(p[at.temp_k, at.temp_k]),
         consistency[0],
         consistency[1],
     )

@@ -84,7 +84,6 @@ class Estimator:
         self.current_end_a = 0.0  # cell current at the end of the last tick (the next start)
         self.current_valid_a = 0.0  # last valid cell current (held over a dropout)
         self.ambient_k = NAN
-        self._reading_k = NAN  # this tick's reading, which the published temperature uses
         self._last = self._estimate({}, 0.0)
 
     # ------------------------------------------------------------------ the 1 Hz entry point
@@ -133,7 +132,6 @@ class Estimator:
             reading += KELVIN - cfg.sensor_offset_k
         self._temperature.watch_flicker(reading if cfg.use_temp_sensor else NAN, dt)
         self.trust.tick(dt)
-        self._reading_k = reading if cfg.use_temp_sensor else NAN
         bms = soc_bms / 100.0 if soc_bms == soc_bms else NAN
         i_cell = i1 if current_ok else NAN
 
@@ -270,11 +268,10 @@ class Estimator:
         resets = self.counters["resets"]
         if not self.initialised:
             return not_initialised(self.ages_s, resets)
-        published = self._temperature.band_posterior(self.x, self.P, self._reading_k)
         consistency = (self.trust.nis_mean, self.trust.distrusted)
         return build_estimate(
-            self.x, self.P, self.at, published, self.config.sensor_offset_k, innov, nis,
-            self.ages_s, resets, consistency,
+            self.x, self.P, self.at, self.config.sensor_offset_k, innov, nis, self.ages_s,
+            resets, consistency,
         )  # fmt: skip
 
     @property

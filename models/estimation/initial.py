@@ -127,7 +127,7 @@ def start_state(
         # SOC = reading - bias - noise: SOC and the BMS's bias are anticorrelated. Taken as
         # independent, the next reading (same bias) would count the first one again
         # (measured: SOC beyond 3 sigma on 1.2 % of ticks, median |error|/sigma 0.87)
-        p[at.soc, at.soc_bms_bias] = p[at.soc_bms_bias, at.soc] = -cfg.soc_bms_bias_sigma**2
+        p[at.soc, at.soc_bms_bias] = p[at.soc_bms_bias, at.soc] = -(cfg.soc_bms_bias_sigma**2)
     if soaked:
         set_temperature(x, p, at, t_guess_k, cfg.soak_sigma_k**2, SOAK_LEAD_VAR_K2)
     else:

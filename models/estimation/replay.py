@@ -69,7 +69,7 @@ class ReplayResult:
 
 COLUMNS = (
     "time_s", "temp_true_c", "temp_sensor_c", "temp_open_loop_c", "temp_est_c",
-    "temp_est_sigma_k", "temp_filter_c", "temp_filter_sigma_k", "soc_true_pct", "soc_bms_pct", "soc_open_loop_pct", "soc_est_pct",
+    "temp_est_sigma_k", "soc_true_pct", "soc_bms_pct", "soc_open_loop_pct", "soc_est_pct",
     "soc_est_sigma_pct", "r_scale_est", "cooling_scale_est", "capacity_scale_est",
     "heat_scale_est", "sensor_offset_est_k", "consistency_nis", "model_distrusted",
     "innovation_voltage_mv", "resets",
@@ -132,8 +132,6 @@ def replay_drive(
         if e.initialised:
             out["temp_est_c"][k] = e.temp_c
             out["temp_est_sigma_k"][k] = e.temp_sigma_k
-            out["temp_filter_c"][k] = e.temp_filter_c
-            out["temp_filter_sigma_k"][k] = e.temp_filter_sigma_k
             out["soc_est_pct"][k] = 100.0 * e.soc
             out["soc_est_sigma_pct"][k] = 100.0 * e.soc_sigma
             out["r_scale_est"][k] = e.r_scale
@@ -222,10 +220,6 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "estimate": _errors(out["temp_est_c"][sl] - truth),
             "estimate_sigma_check": _sigma_check(
                 out["temp_est_c"][sl] - truth, out["temp_est_sigma_k"][sl]
-            ),
-            "filter": _errors(out["temp_filter_c"][sl] - truth),
-            "filter_sigma_check": _sigma_check(
-                out["temp_filter_c"][sl] - truth, out["temp_filter_sigma_k"][sl]
             ),
             "temp_rise_k": float(np.max(truth) - truth[0]),
         },

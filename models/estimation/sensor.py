@@ -13,8 +13,6 @@ neighbouring step it says the value has just crossed the edge between them. So:
 - a reading that changed by one step, from a sensor with little noise -> a Gaussian
   measurement at the edge (the estimator does that update with `edge_sigma_k`); then an
   estimate outside the band is pulled to the edge it crossed and nothing happens inside.
-- `truncated_moments`: a Gaussian belief restricted to a band, for the published estimate
-  (the filter's own belief combined with what this tick's reading says, `estimate.py`).
 - `lag_step`: the exact first-order lag over a tick for a cell temperature linear in time.
 - `FlickerWatch`: tells the two kinds of sensor apart from their readings. A slowly
   varying temperature read without noise crosses an edge once; a noisy reading near an
@@ -110,12 +108,6 @@ def band_site(mean: float, low: float, high: float, noise_sd: float) -> tuple[fl
     sd = noise_sd
     m, v, _ = _std_band_moments((low - mean) / sd, (high - mean) / sd)
     return m / sd, max(1.0 - v, 0.0) / (sd * sd)
-
-
-def truncated_moments(mean: float, sd: float, low: float, high: float) -> tuple[float, float]:
-    """Mean and variance of N(mean, sd^2) restricted to [low, high] (stable far outside)."""
-    m, v, _ = _std_band_moments((low - mean) / sd, (high - mean) / sd)
-    return mean + sd * m, sd * sd * v
 
 
 def band_distance(value: float, low: float, high: float) -> float:

@@ -15,11 +15,6 @@ up to what the temperature moved in the tick, so the edge measurement sits half 
 past the edge with that spread's variance (a twelfth of its square) besides the noise and
 `edge_sigma_k`. Every informative update first goes through `trust.ModelTrust`'s gate.
 
-`band_posterior` is what the filter publishes: its own Gaussian belief restricted to this
-tick's band (the exact posterior of a Gaussian prior given one quantised reading). Inside
-the band the filter's state is left as it is (repeated readings are not new information),
-but when its uncertainty is as wide as the band, the published value moves towards the
-band's middle, where a reading is, on average, closest to the truth.
 """
 
 from __future__ import annotations
@@ -32,7 +27,7 @@ from numpy.typing import NDArray
 
 from .config import EstimatorConfig
 from .layout import StatePositions
-from .sensor import FlickerWatch, band_distance, band_of, band_site, truncated_moments
+from .sensor import FlickerWatch, band_distance, band_of, band_site
 from .trust import ModelTrust
 from .unscented import scalar_update
 
@@ -134,30 +129,6 @@ class TemperatureUpdate:
         s = self.trust.gate(p, pxz, s, nu)
         scalar_update(x, p, pxz, s, nu)
         return nu, nis
-
-    def band_posterior(
-        self, x: NDArray[np.float64], p: NDArray[np.float64], reading: float
-    ) -> tuple[float, float]:
-        """(mean, variance) of the cell temperature given the filter's x, P and this tick's
-        reading's band (module docstring); the filter's own where there is no band."""
-        i = self.at.temp_k
-        q = self.config.sensor_step_k
-        if q <= 0.0 or reading != reading:
-            return float(x[i]), float(p[i, i])
-        pxz, m, s2 = self.measured(x, p)
-        s_y = s2 + self.config.sensor_noise_k**2
-        if not s_y > 0.0:
-            return float(x[i]), float(p[i, i])
-        low, high = band_of(reading, q)
-        mode = self.config.publish
-        if mode == "filter":
-            return float(x[i]), float(p[i, i])
-        if mode == "clip":
-            d = band_distance(m, low - 3 * self.config.sensor_noise_k, high + 3 * self.config.sensor_noise_k)
-            return float(x[i] - (pxz[i] / s2 if s2 > 0 else 1.0) * d), float(p[i, i])
-        mean_y, var_y = truncated_moments(m, math.sqrt(s_y), low, high)
-        k = pxz[i] / s_y
-        return float(x[i] + k * (mean_y - m)), float(p[i, i] - k * k * (s_y - var_y))
 
     def to_dict(self) -> dict[str, Any]:
         prev = self.previous_reading_k
