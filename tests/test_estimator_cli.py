@@ -59,7 +59,8 @@ def test_nominal_cell_beats_sensor_and_open_loop_on_physics_truth(tmp_path, caps
     c = t["estimate_sigma_check"]
     assert c["beyond_2_sigma"] == pytest.approx(np.mean(z > 2.0), abs=2 / len(z))
     assert c["beyond_3_sigma"] == pytest.approx(np.mean(z > 3.0), abs=2 / len(z))
-    assert c["median_abs_z"] == pytest.approx(np.median(z), rel=0.01)
+    # the CSV holds temp_est_c to 0.1 mK: a few % of |error| / sigma where both are mK
+    assert c["median_abs_z"] == pytest.approx(np.median(z), rel=0.03)
     assert c["beyond_3_sigma"] < 0.01  # not overconfident on this drive
 
 
