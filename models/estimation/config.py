@@ -46,9 +46,9 @@ class EstimatorConfig:
     # --- other measurements
     voltage_noise_v: float = 0.004  # cell voltage: sensor and TECM model error together
     soc_bms_noise: float = 0.003  # BMS SOC's white part, as a fraction (resolution, jitter)
-    soc_bms_bias_sigma: float = 0.008  # > 0: its slowly wandering error, a Gauss-Markov state
-    # (wider than the bench BMS's 0.5 %: one drive's SOC error is one draw of that wander,
-    # and the sigma must hold per drive; docs/estimator.md)
+    soc_bms_bias_sigma: float = 0.01  # > 0: its slowly wandering error, a Gauss-Markov state
+    # (twice the bench BMS's 0.5 %: one drive's SOC error is one draw of that wander, and
+    # the sigma must hold per drive; docs/estimator.md)
     soc_bms_bias_tau_s: float = 600.0  # ... with this correlation time
     use_voltage: bool = True
     voltage_corrects_rc: bool = False  # let the voltage correct U_RC1/U_RC2 (their heat!)
@@ -71,11 +71,11 @@ class EstimatorConfig:
     q_ln_heat_scale: float = 5e-4  # 1/sqrt(s), random walk of ln(heat factor)
     q_sensor_offset_k: float = 0.0  # K/sqrt(s), drift of a learned offset
     # --- initial uncertainty
-    soak_sigma_k: float = 0.1  # a pack at rest sits at ambient within this
+    soak_sigma_k: float = 0.05  # a pack at rest sits at ambient within this
     u_rc_init_sigma_v: float = 1e-4  # at rest; under load |I| R_k of each branch is added
     r_scale_init_sigma: float = 0.3  # of ln(resistance factor)
     cooling_scale_init_sigma: float = 0.5  # of ln(cooling factor)
-    capacity_scale_init_sigma: float = 0.05  # of ln(capacity factor)
+    capacity_scale_init_sigma: float = 0.1  # of ln(capacity factor): an aged or other cell
     heat_scale_init_sigma: float = 0.1  # of ln(heat factor): a cell file's heat is not the cell's
     soc_init_sigma: float = 0.1  # a given start (resume, or a start from OCV under load)
     # --- which parameters are learned; their sane band

@@ -49,6 +49,12 @@ class TemperatureUpdate:
         self.band_mode = config.band_mode
         self.flicker = FlickerWatch(config.sensor_step_k, config.flicker_window_s)
         self.previous_reading_k = NAN  # last tick's reading, NaN if it had none
+        n = 1 + max(i for i in (getattr(at, f) for f in at.__slots__) if i is not None)
+        frozen = np.zeros(n, dtype=bool)
+        for i in (at.ln_heat_scale, at.ln_cooling_scale):
+            if i is not None:
+                frozen[i] = True
+        self._soft_frozen = frozen if frozen.any() else None
 
     def watch_flicker(self, reading_k: float, dt: float) -> None:
         """Count the sensor's flickers; `flicker_count` of them turn auto's edge update soft:
@@ -107,7 +113,7 @@ class TemperatureUpdate:
             return 0.0, 0.0
         self.counters["band_updates"] += 1
         r = 1.0 / h  # the site as a pseudo-measurement z = m + g/H of variance 1/H
-        return self._apply(x, p, pxz, s2 + r, g * r)
+        return self._apply(x, p, pxz, s2 + r, g * r, self._soft_frozen)
 
     def _project(self, x, p, pxz, s2: float, noise2: float, d: float) -> tuple[float, float]:
         """An estimate `d` outside the band of an unchanged reading: the mean moves so the
@@ -123,11 +129,11 @@ class TemperatureUpdate:
             x -= pxz * (d / s2)
         return -d, nis
 
-    def _apply(self, x, p, pxz, s: float, nu: float) -> tuple[float, float]:
+    def _apply(self, x, p, pxz, s: float, nu: float, frozen=None) -> tuple[float, float]:
         """The trust gate, then the scalar update: (innovation, NIS before any widening)."""
         nis = nu * nu / s
         s = self.trust.gate(p, pxz, s, nu)
-        scalar_update(x, p, pxz, s, nu)
+        scalar_update(x, p, pxz, s, nu, frozen)
         return nu, nis
 
     def to_dict(self) -> dict[str, Any]:
