@@ -208,7 +208,8 @@ def test_start_soaked_pack_at_ambient_else_at_the_band_centre(ambient, reading, 
     e = est.step(1.0, 0.0, NAN, 3.3 * 160, reading, 60.0, ambient)
     assert e.initialised and e.temp_c == pytest.approx(temp0, abs=1e-9)
     band = 1 / 12 + EstimatorConfig().sensor_noise_k ** 2
-    assert e.temp_sigma_k == pytest.approx(0.1 if ambient == 25.3 else math.sqrt(band))
+    soak = EstimatorConfig().soak_sigma_k
+    assert e.temp_sigma_k == pytest.approx(soak if ambient == 25.3 else math.sqrt(band))
 
 
 def test_start_soc_from_ocv_at_rest_without_a_bms():
