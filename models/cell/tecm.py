@@ -145,7 +145,7 @@ class TecmSteps(NamedTuple):
     heat_w: NDArray[np.float64]
     heat_irrev_w: NDArray[np.float64]
     heat_rev_w: NDArray[np.float64]
-    flags: NDArray[np.int64]
+    flags: NDArray[np.int64] | None  # None when `step_many` was asked for none
 
 
 class Tecm:
@@ -251,6 +251,7 @@ class Tecm:
         ocv_temp_k: float | None = None,
         capacity_scale: float | NDArray[np.float64] = 1.0,
         heat_scale: float | NDArray[np.float64] = 1.0,
+        with_flags: bool = True,
     ) -> TecmSteps:
         """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
 
@@ -273,7 +274,9 @@ class Tecm:
           r_scale), so three scalar `rc_step`s serve all N states (`rc_step_scaled`);
         - `ocv_temp_k` reads the terminal voltage's OCV at that temperature (at each
           state's own end SOC) instead of at each state's end temperature, so a voltage
-          error is not read as a temperature error.
+          error is not read as a temperature error;
+        - `with_flags=False` skips the range flags (an estimator's sigma points need none;
+          they cost a tenth of the step).
         """
         soc = np.asarray(soc, dtype=float)
         n = soc.shape[0]
@@ -298,7 +301,7 @@ class Tecm:
                 params_at[0], params_at[1] - KELVIN, math.sqrt(ms), abs(i1)
             )
             docv = cell.docv_dt_at(params_at[0])
-            flags = np.full(n, flag, dtype=np.int64)
+            flags = np.full(n, flag, dtype=np.int64) if with_flags else None
             u1, sq1 = rc_step_scaled(ua, i0, i1, r1, c1, dt_s, scale)
             u2, sq2 = rc_step_scaled(ub, i0, i1, r2, c2, dt_s, scale)
         q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
@@ -317,6 +320,8 @@ class Tecm:
         else:
             ocv = cell.ocv_at_one_temp(soc1, ocv_temp_k - KELVIN)
         v = ocv - i1 * (r0_end * scale) - u1 - u2
+        if not with_flags:
+            return TecmSteps(soc1, u1, u2, temp1, v, q, q_irr, q_rev, None)
         flags = flags | (v < cell.voltage_min_v) * fl.V_LOW | (v > cell.voltage_max_v) * fl.V_HIGH
         flags |= ((soc1 < 0.0) | (soc1 > 1.0)) * fl.SOC_RANGE
         return TecmSteps(soc1, u1, u2, temp1, v, q, q_irr, q_rev, flags)

@@ -66,15 +66,18 @@ class Estimator:
         self._temperature = TemperatureUpdate(cfg, at, self.counters, self.trust)
         self._guard = DivergenceGuard(cfg.nis_window_ticks, cfg.nis_p, cfg.divergence_ticks)
         self._plausible = plausible_ranges(tecm, cfg)
-        self._bands = [  # (position, lowest and highest ln f) of each learned factor
-            (i, math.log(lo), math.log(hi))
-            for i, lo, hi in (
-                (at.ln_r_scale, cfg.r_scale_min, cfg.r_scale_max),
-                (at.ln_cooling_scale, cfg.cooling_scale_min, cfg.cooling_scale_max),
-                (at.ln_capacity_scale, cfg.capacity_scale_min, cfg.capacity_scale_max),
-                (at.ln_heat_scale, cfg.heat_scale_min, cfg.heat_scale_max),
-            )
-            if i is not None
+        self._bands = [  # (position, lowest and highest value): SOC, each learned ln f
+            (at.soc, 0.0, 1.0),
+            *(
+                (i, math.log(lo), math.log(hi))
+                for i, lo, hi in (
+                    (at.ln_r_scale, cfg.r_scale_min, cfg.r_scale_max),
+                    (at.ln_cooling_scale, cfg.cooling_scale_min, cfg.cooling_scale_max),
+                    (at.ln_capacity_scale, cfg.capacity_scale_min, cfg.capacity_scale_max),
+                    (at.ln_heat_scale, cfg.heat_scale_min, cfg.heat_scale_max),
+                )
+                if i is not None
+            ),
         ]
         self._floor = np.array([_FLOORS.get(name, 1e-14) for name in lay.names])
         self._frozen_bms_stale, self._frozen_bms_fresh = voltage_frozen(lay, cfg)
@@ -212,9 +215,12 @@ class Estimator:
     def _constrain(self) -> None:
         """SOC in [0, 1], factors in their band, P symmetric (repaired if it must be)."""
         x = self.x
-        x[self.at.soc] = min(max(x[self.at.soc], 0.0), 1.0)
-        for i, lo, hi in self._bands:
-            x[i] = min(max(x[i], lo), hi)
+        for i, lo, hi in self._bands:  # Python floats: numpy's scalars cost 3x as much here
+            v = float(x[i])
+            if v < lo:
+                x[i] = lo
+            elif v > hi:
+                x[i] = hi
         p = self.P
         p += p.T
         p *= 0.5

@@ -44,6 +44,11 @@ class ProcessModel:
         self._capacity_as = tecm.cell.capacity_ah * 3600.0
         self._thermal_mass_j_per_k = tecm.cell.thermal_mass_j_per_k
         self._q_diag = np.zeros(n)
+        # the factors held as logarithms, exponentiated together (one exp for all)
+        names = ("ln_r_scale", "ln_cooling_scale", "ln_capacity_scale", "ln_heat_scale")
+        held = [getattr(at, name) for name in names]
+        self._factor_cols = [i for i in held if i is not None]
+        self._factor_slot = [None if i is None else self._factor_cols.index(i) for i in held]
 
     def predict(
         self,
@@ -61,16 +66,16 @@ class ProcessModel:
         """Step the sigma points `sig` (rows; modified in place) from state `x` over dt."""
         cfg, at = self.config, self.at
         cell_t0 = sig[:, at.temp_k].copy() if at.sensor_temp_k is not None else None
-        r_scale = _factor_of(sig, at.ln_r_scale)
-        cooling_scale = _factor_of(sig, at.ln_cooling_scale)
-        capacity_scale = _factor_of(sig, at.ln_capacity_scale)
-        heat_scale = _factor_of(sig, at.ln_heat_scale)
+        f = np.exp(sig[:, self._factor_cols]) if self._factor_cols else None
+        r_scale, cooling_scale, capacity_scale, heat_scale = (
+            1.0 if j is None else f[:, j] for j in self._factor_slot
+        )
         amb = ambient_k if ambient_k == ambient_k else x[at.temp_k]
         res = self.tecm.step_many(
             sig[:, at.soc], sig[:, at.u_rc1_v], sig[:, at.u_rc2_v], sig[:, at.temp_k],
             current0_a, current1_a, dt, amb, rms_a, r_scale, cooling_scale,
             params_at=(min(max(x[at.soc], 0.0), 1.0), x[at.temp_k]), ocv_temp_k=x[at.temp_k],
-            capacity_scale=capacity_scale, heat_scale=heat_scale,
+            capacity_scale=capacity_scale, heat_scale=heat_scale, with_flags=False,
         )  # fmt: skip
         if cell_t0 is not None:
             its = at.sensor_temp_k
@@ -115,11 +120,6 @@ class ProcessModel:
         if at.sensor_temp_k is not None:  # a whisker, so the sensor never equals the cell
             q[at.sensor_temp_k] = 1e-10 * dt
         return q
-
-
-def _factor_of(sig: NDArray[np.float64], i: int | None) -> NDArray[np.float64] | float:
-    """exp of a factor's logarithm at every sigma point (1 where the layout has none)."""
-    return np.exp(sig[:, i]) if i is not None else 1.0
 
 
 def central_transform(sig, wm, wc, q_diag) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
