@@ -290,10 +290,40 @@ def drive_table(results: dict[str, Any]) -> list[str]:
     return lines
 
 
+def compact_table(results: dict[str, Any]) -> list[str]:
+    """One row per drive: each case's RMSE (estimate / open loop / sensor), the worst sigma
+    figures over the four cases, and the targets missed."""
+    lines = [
+        "| drive | a: est / open loop / sensor [K] | b | c | d | beyond 3 sigma, worst "
+        "case: T / SOC | median abs(e)/sigma, worst: T / SOC | missed |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in results["drives"].items():
+        cells = []
+        for case in CASES:
+            t = r[case]["temperature_k"]
+            cells.append(f"**{_f(t['estimate']['rmse'])}** / {_f(t['open_loop']['rmse'])} / "
+                         f"{_f(t['sensor']['rmse'])}")  # fmt: skip
+        t3 = max(r[c]["temperature_k"]["estimate_sigma_check"]["beyond_3_sigma"] for c in CASES)
+        s3 = max(r[c]["soc_pct"]["estimate_sigma_check"]["beyond_3_sigma"] for c in CASES)
+        tz = max(r[c]["temperature_k"]["estimate_sigma_check"]["median_abs_z"] for c in CASES)
+        sz = max(r[c]["soc_pct"]["estimate_sigma_check"]["median_abs_z"] for c in CASES)
+        missed = [k for k, v in r["checks"].items() if not v]
+        lines.append(
+            f"| {name} | {' | '.join(cells)} | {100 * t3:.1f} / {100 * s3:.1f} % | "
+            f"{tz:.2f} / {sz:.2f} | {', '.join(missed) or '-'} |"
+        )
+    return lines
+
+
 def markdown(results: dict[str, Any]) -> str:
     lines = [
         f"Split(s) {', '.join(results['splits'])}; 1 degC sensor but in case d. RMSE (max) in "
         "K against the physics truth; sigma checks per drive (a Gaussian's: 0.27 %, 0.67).",
+        "",
+        *compact_table(results),
+        "",
+        "Every case of every drive:",
         "",
         *drive_table(results),
         "",

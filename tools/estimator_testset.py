@@ -32,6 +32,7 @@ import dataclasses
 import gzip
 import hashlib
 import json
+import os
 import shutil
 import sys
 import tempfile
@@ -166,8 +167,13 @@ def build_cell(work: Path, physics: str) -> Path:
             part.replace(f)
         hppc.append(f)
     cell = d / "cell.yaml"
-    if not cell.exists():
-        _packtherm("identify", *hppc, "--out", cell)
+    if not cell.exists():  # run where the files are: the cell's provenance names no machine
+        here = Path.cwd()
+        os.chdir(d)
+        try:
+            _packtherm("identify", *(f.name for f in hppc), "--out", cell.name)
+        finally:
+            os.chdir(here)
     return cell
 
 
