@@ -128,7 +128,7 @@ class TecmArrays(NamedTuple):
     heat_w: NDArray[np.float64]
     heat_irrev_w: NDArray[np.float64]
     heat_rev_w: NDArray[np.float64]
-    flags: NDArray[np.int64]
+    flags: NDArray[np.int64] | None  # None when `step_many` was asked for none
     time_s: NDArray[np.float64] | None = None  # simulate only
     current_a: NDArray[np.float64] | None = None  # simulate only
 
@@ -235,6 +235,8 @@ class Tecm:
         params_at: tuple[float, float] | None = None,
         ocv_temp_k: float | None = None,
         capacity_scale: float | NDArray[np.float64] = 1.0,
+        heat_scale: float | NDArray[np.float64] = 1.0,
+        with_flags: bool = True,
     ) -> TecmArrays:
         """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
 
@@ -248,6 +250,8 @@ class Tecm:
           or mis-identified cell's resistance, with its time constants kept; the heat
           follows;
         - `cooling_scale` multiplies hA, `capacity_scale` the capacity (a faded cell);
+        - `heat_scale` multiplies the heat that warms the cell (the returned heat is the
+          model's own): a heat model's error, whether in the heat made or the heat capacity;
         - `params_at=(soc, temp_k)` looks R, C, R0 at the end current and dOCV/dT up once
           at that point for all states instead of at each state's own: one lookup, and a
           state's temperature cannot change its resistance. With one time constant per
@@ -255,7 +259,9 @@ class Tecm:
           r_scale), so three scalar `rc_step`s serve all N states (`rc_step_scaled`);
         - `ocv_temp_k` reads the terminal voltage's OCV at that temperature (at each
           state's own end SOC) instead of at each state's end temperature, so a voltage
-          error is not read as a temperature error.
+          error is not read as a temperature error;
+        - `with_flags=False` skips the range flags (an estimator's sigma points need none;
+          they cost a tenth of the step).
         """
         soc = np.asarray(soc, dtype=float)
         n = soc.shape[0]
@@ -281,24 +287,27 @@ class Tecm:
                 params_at[0], params_at[1] - KELVIN, math.sqrt(ms), abs(i1)
             )
             docv = cell.docv_dt_at(params_at[0])  # one value for all N states
-            flags = np.full(n, flag, dtype=np.int64)
+            flags = np.full(n, flag, dtype=np.int64) if with_flags else None
             u1, sq1 = rc_step_scaled(ua, i0, i1, r1, c1, dt_s, scale)
             u2, sq2 = rc_step_scaled(ub, i0, i1, r2, c2, dt_s, scale)
         q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
         q_rev = -i_mean * temp0 * docv
         q = q_irr + q_rev
+        warming = q * np.asarray(heat_scale, dtype=float)
         soc1 = soc - i_mean * dt_s / (self._q_as * np.asarray(capacity_scale, dtype=float))
         if self.cooling_w_per_k > 0.0:
             x = self.cooling_w_per_k * np.asarray(cooling_scale, dtype=float) * dt_s / self._mc
             decay, gain = thermal_step_factors_many(x)
-            temp1 = ambient_k + (temp0 - ambient_k) * decay + q * dt_s / self._mc * gain
+            temp1 = ambient_k + (temp0 - ambient_k) * decay + warming * dt_s / self._mc * gain
         else:  # insulated: thermal_step_factors(0) = (1, 1)
-            temp1 = temp0 + q * dt_s / self._mc
+            temp1 = temp0 + warming * dt_s / self._mc
         if ocv_temp_k is None:
             ocv = cell.ocv_at_many(soc1, temp1 - KELVIN)
         else:
             ocv = cell.ocv_at_one_temp(soc1, ocv_temp_k - KELVIN)
         v = ocv - i1 * (r0_end * scale) - u1 - u2
+        if not with_flags:
+            return TecmArrays(soc1, u1, u2, temp1, v, q, q_irr, q_rev, None)
         flags = flags | (v < cell.voltage_min_v) * fl.V_LOW | (v > cell.voltage_max_v) * fl.V_HIGH
         flags |= ((soc1 < 0.0) | (soc1 > 1.0)) * fl.SOC_RANGE
         return TecmArrays(soc1, u1, u2, temp1, v, q, q_irr, q_rev, flags)

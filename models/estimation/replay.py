@@ -71,7 +71,7 @@ COLUMNS = (
     "time_s", "temp_true_c", "temp_sensor_c", "temp_open_loop_c", "temp_est_c",
     "temp_est_sigma_k", "soc_true_pct", "soc_bms_pct", "soc_open_loop_pct", "soc_est_pct",
     "soc_est_sigma_pct", "r_scale_est", "cooling_scale_est", "capacity_scale_est",
-    "sensor_offset_est_k",
+    "heat_scale_est", "sensor_offset_est_k", "consistency_nis", "model_distrusted",
     "innovation_voltage_mv", "resets",
 )  # fmt: skip
 
@@ -137,6 +137,9 @@ def replay_drive(
             out["r_scale_est"][k] = e.r_scale
             out["cooling_scale_est"][k] = e.cooling_scale
             out["capacity_scale_est"][k] = e.capacity_scale
+            out["heat_scale_est"][k] = e.heat_scale
+            out["consistency_nis"][k] = e.consistency_nis
+            out["model_distrusted"][k] = float(e.model_distrusted)
             out["sensor_offset_est_k"][k] = e.sensor_offset_k
             out["innovation_voltage_mv"][k] = 1e3 * e.innovations.get("voltage_v", math.nan)
             out["resets"][k] = e.resets
@@ -242,6 +245,8 @@ def _report(out, k0: int, est: Estimator, cost: Sequence[float], start) -> dict[
             "cooling_scale_sigma": e.cooling_scale_sigma,
             "capacity_scale": e.capacity_scale,
             "capacity_scale_sigma": e.capacity_scale_sigma,
+            "heat_scale": e.heat_scale,
+            "heat_scale_sigma": e.heat_scale_sigma,
             "sensor_offset_k": e.sensor_offset_k,
         },
         "resets": est.counters["resets"],

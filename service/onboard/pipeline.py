@@ -148,7 +148,9 @@ class Pipeline:
                     self.counters.forecast_errors += 1
             main = forecasts.get(self.config.advice_scenario)
             if main is not None:
-                advice = self.advisor.update(main.temps_c, float(self._tick), main.start_temp_c)
+                advice = self.advisor.update(
+                    main.temps_c, float(self._tick), main.start_temp_c, est.temp_sigma_k
+                )
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 
     def _tecm_state(self, pack_current_a: float) -> TecmState:
@@ -172,6 +174,8 @@ class Pipeline:
                 "resets": est.resets,
                 "r_scale": json_number(est.r_scale, 5),
                 "cooling_scale": json_number(est.cooling_scale, 5),
+                "heat_scale": json_number(est.heat_scale, 5),
+                "consistency": _consistency_json(self.estimator.trust.summary()),
                 "counters": dict(self.estimator.counters),
             },
             "forecast_errors": self.counters.forecast_errors,
@@ -202,3 +206,15 @@ class Pipeline:
         prev = state.get("prev_speed_kmh")
         self._prev_speed_kmh = math.nan if prev is None else float(prev)
         self._tick = int(state.get("tick", 0))
+
+
+def _consistency_json(summary: dict[str, Any]) -> dict[str, Any]:
+    """The estimator's consistency report (`ModelTrust.summary`) as JSON (NaN as null)."""
+    last = summary["last_widening"]
+    return {
+        **summary,
+        "temp_nis_mean": json_number(summary["temp_nis_mean"], 3),
+        "last_widening": None
+        if last is None
+        else {k: (v if isinstance(v, str) else json_number(v, 6)) for k, v in last.items()},
+    }

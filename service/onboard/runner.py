@@ -173,7 +173,9 @@ class Runner:
         finally:
             if self._ticked != self._health_ticked:  # the counters as the run ends
                 vid, stamp = self.config.vehicle_id, self.stamps.last_stamp_s
-                self._put("health", payloads.health_payload(vid, stamp, self._ticked, self.health()))
+                self._put(
+                    "health", payloads.health_payload(vid, stamp, self._ticked, self.health())
+                )
             if not self._first_tick:  # a run that never ticked leaves the state as it was
                 self._save(force=True)
             self.state.close()
