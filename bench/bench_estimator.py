@@ -59,14 +59,15 @@ from packtherm.models.estimation.perturb import perturb_cell
 from packtherm.models.estimation.replay import BmsSpec, Perturbation, SensorSpec, replay_drive
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from results_sections.estimator import CASES, markdown  # noqa: E402  (the tables as docs show them)
+
 DATA = ROOT / "tests" / "data" / "reference" / "physics"
 BUNDLED = bundled(DEFAULT_CELL)
 BMS = BmsSpec(error_sigma_pct=0.5, error_tau_s=600.0, resolution_pct=0.5)
 REAL_NOISE_K, REAL_OFFSET_K, REAL_LAG_S, REAL_DROPOUT_S, LEARN_OFFSET_K = 0.1, 0.3, 20.0, 60.0, 0.5
 MISSET_R, MISSET_CAPACITY, MISSET_COOLING = 1.3, 0.9, 0.5
-CASES = ("a", "b", "c", "d")
-CASE_NAMES = {"a": "identified cell", "b": "bundled cell (wrong)", "c": "(a) mis-set",
-              "d": "(a), realistic sensor"}  # fmt: skip
 TARGETS = {
     "best_source_slack_k": 0.01,
     "beyond_3_sigma": 0.02,
@@ -261,121 +262,6 @@ def pooled(drives: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _f(x, d=3):
-    return "-" if x is None or (isinstance(x, float) and math.isnan(x)) else f"{x:.{d}f}"
-
-
-def drive_table(results: dict[str, Any]) -> list[str]:
-    lines = [
-        "| drive | case | sensor RMSE (max) | open loop RMSE (max) | estimate RMSE (max) | "
-        "T beyond 3 sigma, median abs(e)/sigma | SOC beyond 3 sigma, median | r, c, h at end "
-        "| targets missed |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, r in results["drives"].items():
-        missed = [k for k, v in r["checks"].items() if not v]
-        for case in CASES:
-            t, s, e = r[case]["temperature_k"], r[case]["soc_pct"], r[case]["end"]
-            tc, sc = t["estimate_sigma_check"], s["estimate_sigma_check"]
-            here = [k.split("_", 1)[1] for k in missed if k.startswith(f"{case}_")]
-            lines.append(
-                f"| {name if case == 'a' else ''} | {case} | {_f(t['sensor']['rmse'])} "
-                f"({_f(t['sensor']['max'])}) | {_f(t['open_loop']['rmse'])} "
-                f"({_f(t['open_loop']['max'])}) | **{_f(t['estimate']['rmse'])}** "
-                f"({_f(t['estimate']['max'])}) | {100 * tc['beyond_3_sigma']:.1f} %, "
-                f"{_f(tc['median_abs_z'], 2)} | {100 * sc['beyond_3_sigma']:.1f} %, "
-                f"{_f(sc['median_abs_z'], 2)} | {_f(e['r_scale'], 2)}, "
-                f"{_f(e['cooling_scale'], 2)}, {_f(e['heat_scale'], 2)} | "
-                f"{', '.join(here) or '-'} |"
-            )
-    return lines
-
-
-def compact_table(results: dict[str, Any]) -> list[str]:
-    """One row per drive: each case's RMSE (estimate / open loop / sensor), the worst sigma
-    figures over the four cases, and the targets missed."""
-    lines = [
-        "| drive | a: est / open loop / sensor [K] | b | c | d | beyond 3 sigma, worst "
-        "case: T / SOC | median abs(e)/sigma, worst: T / SOC | missed |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for name, r in results["drives"].items():
-        cells = []
-        for case in CASES:
-            t = r[case]["temperature_k"]
-            cells.append(f"**{_f(t['estimate']['rmse'])}** / {_f(t['open_loop']['rmse'])} / "
-                         f"{_f(t['sensor']['rmse'])}")  # fmt: skip
-        t3 = max(r[c]["temperature_k"]["estimate_sigma_check"]["beyond_3_sigma"] for c in CASES)
-        s3 = max(r[c]["soc_pct"]["estimate_sigma_check"]["beyond_3_sigma"] for c in CASES)
-        tz = max(r[c]["temperature_k"]["estimate_sigma_check"]["median_abs_z"] for c in CASES)
-        sz = max(r[c]["soc_pct"]["estimate_sigma_check"]["median_abs_z"] for c in CASES)
-        missed = [k for k, v in r["checks"].items() if not v]
-        lines.append(
-            f"| {name} | {' | '.join(cells)} | {100 * t3:.1f} / {100 * s3:.1f} % | "
-            f"{tz:.2f} / {sz:.2f} | {', '.join(missed) or '-'} |"
-        )
-    return lines
-
-
-def markdown(results: dict[str, Any]) -> str:
-    lines = [
-        f"Split(s) {', '.join(results['splits'])}; 1 degC sensor but in case d. RMSE (max) in "
-        "K against the physics truth; sigma checks per drive (a Gaussian's: 0.27 %, 0.67).",
-        "",
-        *compact_table(results),
-        "",
-        "Every case of every drive:",
-        "",
-        *drive_table(results),
-        "",
-        "| case | drives not worse than min(open loop, sensor) + 0.01 K | worst excess [K] | "
-        "T beyond 3 sigma: pooled / worst drive | worst median abs(e)/sigma | SOC beyond 3 "
-        "sigma: pooled / worst | worst median |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    for case, p in results["pooled"].items():
-        lines.append(
-            f"| {case}: {CASE_NAMES[case]} | {p['not_worse_than_best_source']} of {p['drives']} "
-            f"| {p['worst_excess_over_best_source_k']:+.3f} | "
-            f"{100 * p['temp_beyond_3_sigma_pooled']:.2f} / {100 * p['temp_beyond_3_sigma_worst']:.1f} % "
-            f"| {p['temp_median_z_worst']:.2f} | {100 * p['soc_beyond_3_sigma_pooled']:.2f} / "
-            f"{100 * p['soc_beyond_3_sigma_worst']:.1f} % | {p['soc_median_z_worst']:.2f} |"
-        )
-    limits = {n: r for n, r in results["drives"].items() if "c_sensor_limit" in r}
-    if limits:
-        lines += [
-            "",
-            "| cooled drive, case c | hA factors that explain every 1 degC reading (true 2) "
-            "| margin [K] | RMSE no estimator can beat for all of them [K] | estimate [K] | "
-            "r ratio dev |",
-            "|---|---|---|---|---|---|",
-        ]
-        for name, r in limits.items():
-            lim = r["c_sensor_limit"]
-            lo, hi = lim["consistent_factor_range"]
-            end = " or more" if lim["range_reaches_grid_end"] else ""
-            lines.append(
-                f"| {name} | {_f(lo, 2)}-{_f(hi, 2)}{end} | {_f(lim['margin_k'])} | "
-                f"{_f(lim['minimax_rmse_k'])} | {_f(r['c']['temperature_k']['estimate']['rmse'])}"
-                f" | {100 * r['c_r_ratio_max_dev']:.2f} % |"
-            )
-    c = results["cost"]
-    lines += [
-        "",
-        "| cost per tick | median [us] |",
-        "|---|---|",
-        f"| estimator predict + update (case a, all ticks) | {c['estimator_median_us']:.0f} "
-        f"(p90 {c['estimator_p90_us']:.0f}) |",
-        f"| one `Tecm.step`, same run | {c['tecm_step_us']:.1f} (ratio "
-        f"{c['ratio_to_tecm_step']:.1f}) |",
-        f"| filterpy's looped `UnscentedKalmanFilter`, same model | "
-        f"{c['filterpy_ukf_loop_us']:.0f} |",
-        "",
-        f"Load average {c['load_average']}; every target holds: {results['all_hold']}.",
-    ]
-    return "\n".join(lines)
-
-
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--data", type=Path, default=DATA, help=f"test set (default {DATA})")
@@ -428,10 +314,8 @@ def main() -> int:
     results["command"] = "python bench/bench_estimator.py " + " ".join(sys.argv[1:])
     args.out.parent.mkdir(parents=True, exist_ok=True)
     args.out.write_text(json.dumps(results, indent=1, default=float) + "\n")
-    md = markdown(results)
-    args.out.with_suffix(".md").write_text(md + "\n")
-    print(md)
-    print(f"wrote {args.out} and {args.out.with_suffix('.md')}")
+    print(markdown(results))
+    print(f"wrote {args.out}; docs/results.md from it: python tools/results_page.py --write")
     return 0
 
 

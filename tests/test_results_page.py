@@ -72,14 +72,14 @@ def test_a_missing_json_leaves_one_line(tmp_path):
 
 
 def test_estimator_section_ignores_fields_it_does_not_know(tmp_path):
-    results = _results(tmp_path, "estimator-q025.json")
+    results = _results(tmp_path, "estimator-tune.json")
     before = page.render_page(results)
-    data = json.loads((results / "estimator-q025.json").read_text())
+    data = json.loads((results / "estimator-tune.json").read_text())
     data["schema"] = "a later format"
     for drive in data["drives"].values():
         drive["new_case"] = {"temperature_k": {}}
-        drive["nominal"]["extra"] = [1, 2, 3]
-    (results / "estimator-q025.json").write_text(json.dumps(data))
+        drive["a"]["extra"] = [1, 2, 3]
+    (results / "estimator-tune.json").write_text(json.dumps(data))
     assert page.render_page(results) == before
 
 

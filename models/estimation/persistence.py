@@ -16,17 +16,32 @@ would.
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .config import EstimatorConfig
 from .guard import DivergenceGuard
+from .layout import StateLayout
 from .temperature_update import TemperatureUpdate
 from .trust import ModelTrust
 
-if TYPE_CHECKING:
-    from .estimator import Estimator
+
+class FilterState(Protocol):
+    """What of the estimator is saved and loaded here (the `Estimator` has it)."""
+
+    layout: StateLayout
+    config: EstimatorConfig
+    initialised: bool
+    x: NDArray[np.float64]
+    P: NDArray[np.float64]
+    ages_s: dict[str, float]
+    counters: dict[str, int]
+    current_end_a: float
+    current_valid_a: float
+    ambient_k: float
+
 
 SCHEMA = "packtherm.estimator-state/2"
 SCHEMA_V1 = "packtherm.estimator-state/1"
@@ -36,7 +51,7 @@ _NEW_IN_V2 = {"ln_heat_scale": "heat_scale_init_sigma"}
 
 
 def to_dict(
-    est: Estimator, guard: DivergenceGuard, temp: TemperatureUpdate, trust: ModelTrust
+    est: FilterState, guard: DivergenceGuard, temp: TemperatureUpdate, trust: ModelTrust
 ) -> dict[str, Any]:
     """The full state (module docstring)."""
     return {
@@ -68,7 +83,7 @@ def config_of(d: dict[str, Any]) -> EstimatorConfig:
 
 
 def load(
-    est: Estimator,
+    est: FilterState,
     d: dict[str, Any],
     guard: DivergenceGuard,
     temp: TemperatureUpdate,
