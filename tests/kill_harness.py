@@ -70,8 +70,20 @@ class FifoPlayer(threading.Thread):
                 os.close(fd)
                 fd = None
                 self.dropped.append(ts)
+        if fd is None:  # a service started after the log's end gets its end of file
+            fd = self._open_when_read(timeout_s=120.0)
         if fd is not None:
             os.close(fd)
+
+    def _open_when_read(self, timeout_s: float) -> int | None:
+        """The FIFO opened for writing once a reader has it open (its open() returns)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            try:
+                return os.open(self.fifo, os.O_WRONLY | os.O_NONBLOCK)
+            except OSError:
+                time.sleep(0.05)
+        return None
 
 
 @dataclass

@@ -37,7 +37,10 @@ pytestmark = pytest.mark.slow
 
 PACKTHERM = [sys.executable, "-m", "packtherm.service.cli"]
 BUS = "bus-A"
-ODD = 'coach <img src=x onerror="window.pwned=1"> & "β"'  # no '/': that splits a zenoh key
+ODD = "coach.7_b"  # another vehicle's DBC and config
+# a publisher that is not packtherm (whose ids are letters, digits, '-', '_', '.') may send
+# any id that does not split the key: the page shows it as text, never as HTML
+HOSTILE = 'x <img src=x onerror="window.pwned=1"> & "β"'
 
 
 @pytest.fixture(scope="module")
@@ -199,21 +202,23 @@ def test_the_dashboard_in_headless_chromium(tmp_path, logs):
             assert first_tick < tick_before, f"history starts at {first_tick}, not from the cache"
             shown = int(numbers(seen[BUS]["heard"].split("tick")[1])[0])
             until("a live update", lambda: f"tick {shown}" not in rows(browser)[BUS]["heard"], 10)
-            # the odd id is text, never HTML
-            assert rows(browser)[ODD]["vehicle"] == ODD
-            assert (
-                browser.execute_script("return document.images.length + (window.pwned || 0)") == 0
-            )
             status = until("the rejected count",
                            lambda: "2 payloads rejected" in (s := browser.find_element(
                                "id", "status").text) and s)  # fmt: skip
             assert "2 vehicles" in status
+            estimate = {**heard.get(BUS, "estimate"), "vehicle_id": HOSTILE}
+            heard.session.put(f"vehicle/{HOSTILE}/bms/thermal/estimate", json.dumps(estimate))
+            until("the hostile id's row", lambda: HOSTILE in rows(browser), 10)
+            assert rows(browser)[HOSTILE]["vehicle"] == HOSTILE
+            assert (
+                browser.execute_script("return document.images.length + (window.pwned || 0)") == 0
+            )
 
             coach.wait(timeout=60)
             until("the coach turning stale", lambda: "stale" in rows(browser)[ODD]["classes"], 10)
             now = rows(browser)
             assert bus.poll() is None and "stale" not in now[BUS]["classes"], now[BUS]
-            assert list(now) == [BUS, ODD]  # live before stale
+            assert list(now)[0] == BUS and set(now) == {BUS, ODD, HOSTILE}  # live before stale
             shot = tmp_path / "dashboard.png"
             browser.save_screenshot(str(shot))
             print(f"dashboard screenshot: {shot}")
@@ -231,6 +236,8 @@ def test_the_dashboard_in_headless_chromium(tmp_path, logs):
             drawn = browser.execute_script(DRAWN)
             assert drawn[BUS]["points"] >= 60 and drawn[ODD]["points"] >= 20, drawn
             for vehicle, d in drawn.items():
+                if vehicle == HOSTILE:  # one estimate, no forecast
+                    continue
                 assert d["estimate_pixels"] > 100 and d["forecast_pixels"] > 50, (vehicle, d)
     finally:
         if heard is not None:

@@ -16,7 +16,9 @@ KILLS = 3
 
 
 def test_kill_9_at_random_moments_under_a_supervisor(tmp_path):
-    lines = read_log_lines(BUNDLED_LOG, 300.0, 450.0)  # 15 s at 10x
+    # 30 s at 10x: four starts of the service, each 2-5 s on a loaded 2-core machine, and
+    # three lives of up to 1.5 s after the first publish, with log left for the last life
+    lines = read_log_lines(BUNDLED_LOG, 300.0, 600.0)
     result = supervise(lines, tmp_path, kills=KILLS, speed=10.0, seed=28, alive_s=(0.3, 1.5))
     got = analyse(result, reference_estimates(lines, tmp_path))
     assert got["exit_codes"] == [-9] * KILLS + [0]

@@ -42,6 +42,7 @@ precool:
   min_on_s: 60.0
   min_off_s: 30.0
   min_power_w: 1000.0         # the least a recommendation asks of the chiller (its minimum output)
+  sigma_margin: 2.0           # advise on the forecast + this many sigma of the estimate
 state:
   dir: ""                     # "": $STATE_DIRECTORY (systemd), else ~/.local/state/packtherm
   save_every_s: 10.0
