@@ -218,7 +218,7 @@ def test_the_dashboard_in_headless_chromium(tmp_path, logs):
             until("the coach turning stale", lambda: "stale" in rows(browser)[ODD]["classes"], 10)
             now = rows(browser)
             assert bus.poll() is None and "stale" not in now[BUS]["classes"], now[BUS]
-            assert list(now)[0] == BUS and set(now) == {BUS, ODD, HOSTILE}  # live before stale
+            assert next(iter(now)) == BUS and set(now) == {BUS, ODD, HOSTILE}  # live first
             shot = tmp_path / "dashboard.png"
             browser.save_screenshot(str(shot))
             print(f"dashboard screenshot: {shot}")
