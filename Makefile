@@ -53,12 +53,15 @@ demo: $(VENV)/.installed-base
 tour: $(VENV)/.installed-base
 	PATH="$(CURDIR)/$(VENV)/bin:$$PATH" bash tools/offline_tour.sh
 
+# two workers (pytest-xdist), a test file to each in turn: the suite waits on paced replays,
+# services starting and the VM as much as it computes
+PYTEST_JOBS ?= 2
 test: $(VENV)/.installed-test
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -n $(PYTEST_JOBS) --dist loadfile
 
 # the edit-test loop: no PyBaMM solves, no VM boots, no full identifications
 test-fast: $(VENV)/.installed-test
-	$(PY) -m pytest -q -m "$(FAST)"
+	$(PY) -m pytest -q -n $(PYTEST_JOBS) --dist loadfile -m "$(FAST)"
 
 bench: $(VENV)/.installed-test
 	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done

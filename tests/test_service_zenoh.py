@@ -15,7 +15,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from service_helpers import check_payload, cut_log, free_port, read_subscriber, start_subscriber
+from service_helpers import (
+    Lines,
+    check_payload,
+    cut_log,
+    free_port,
+    read_subscriber,
+    start_subscriber,
+)
 
 pytestmark = pytest.mark.slow
 
@@ -159,8 +166,15 @@ def test_a_config_error_is_one_line_and_exit_78(tmp_path):
 
 def test_sigterm_finishes_the_tick_saves_and_exits_0_within_2_s(tmp_path, log_120s):
     env = {"PACKTHERM_STATE_DIR": str(tmp_path / "state"), "PACKTHERM_STATE_SAVE_EVERY_S": "1000"}
-    run = service(log_120s, f"tcp/127.0.0.1:{free_port()}", env=env, speed="2")
-    time.sleep(8.0)
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    run = service(log_120s, endpoint, env=env, speed="2")
+    sub = start_subscriber(endpoint, "vehicle/bus-001/bms/thermal/forecast", 60.0)
+    heard = Lines(sub.stdout)
+    deadline = time.monotonic() + 60.0  # five ticks published, however slow the start
+    while sum('"payload"' in line for line in heard.lines) < 5 and time.monotonic() < deadline:
+        time.sleep(0.1)
+    sub.kill()
+    sub.wait(timeout=10)
     t0 = time.monotonic()
     run.send_signal(signal.SIGTERM)
     _, err = run.communicate(timeout=10)

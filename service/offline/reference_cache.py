@@ -49,7 +49,7 @@ def store_in_cache(key: str, out: Path) -> str | None:
     d = cache_dir()
     try:
         d.mkdir(parents=True, exist_ok=True)
-        tmp = d / f"{key}.csv.tmp"
+        tmp = d / f"{key}.{os.getpid()}.csv.tmp"  # two writers of one key never share it
         shutil.copyfile(out, tmp)
         tmp.replace(d / f"{key}.csv")
     except OSError as exc:
