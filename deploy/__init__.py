@@ -7,6 +7,7 @@ from importlib.resources import files
 from pathlib import Path
 
 DEFAULT_CELL = "cells/lfp-20ah.yaml"  # identified from the physics reference at 15-45 degC
+PLANT_CELL = "cells/lfp-20ah-fast-kinetics.yaml"  # cooling-sim's plant: another physics
 DEFAULT_MODEL = "models/narx-city-bus.npz"  # the shipped NARX forecaster
 DEFAULT_CONFIG = "config/default.yaml"  # the service's example configuration
 DEFAULT_DBC = "can/packtherm.dbc"  # the bundled bus's CAN database

@@ -1,7 +1,7 @@
 """The `packtherm` command line: a thin dispatcher over one module per subcommand.
 
 The names and one-line helps are here, so `packtherm --help` and `--version` import
-nothing heavy; a subcommand's module (under `packtherm.service.commands`, with
+nothing heavy; a subcommand's module (under `packtherm.service.commands`, its name with `_` for `-`, with
 `configure(parser)` and the function it sets as `func`) is imported only when that
 subcommand runs or asks for its own help.
 """
@@ -43,6 +43,8 @@ COMMANDS = {
     "listen": "show the service's forecasts and pre-cooling advice as they arrive",
     "router": "a depot Zenoh router for the fleet (zenoh in router mode)",
     "dashboard": "the depot's live web page of the fleet's forecasts and pre-cool advice",
+    "cooling-sim": "closed-loop pack cooling on drives: thermostat vs the service's pre-cooling "
+    "vs a perfect-foresight oracle",
     "demo": "the whole onboard chain on the bundled CAN log (virtual bus, Zenoh on loopback)",
 }
 ALIASES = {"drivers": "styles"}  # former names, kept for one release
@@ -73,7 +75,7 @@ def build_parser(only: object = _ALL) -> argparse.ArgumentParser:
         aliases = [a for a, target in ALIASES.items() if target == name]
         p = sub.add_parser(name, aliases=aliases, help=help_text)
         if only is _ALL or only == name:
-            module = importlib.import_module(f"packtherm.service.commands.{name}")
+            module = importlib.import_module(f"packtherm.service.commands.{name.replace('-', '_')}")
             module.configure(p)
     return parser
 

@@ -177,12 +177,15 @@ class Tecm:
         ambient_k: float,
         current_rms_a: float | None = None,
         hold: Hold = "linear",
+        removal_w: float = 0.0,
     ) -> TecmStep:
         """Advance one cell by dt_s to the sample `current_a` (cell current, discharge +).
 
         `hold="linear"` reads the current as linear from `state.current_a` to `current_a`
         (a sampled log); `"zoh"` as constant `current_a` over the step. `current_rms_a`, if
-        the caller measured it, replaces the hold's mean of I^2 in the heat.
+        the caller measured it, replaces the hold's mean of I^2 in the heat. `removal_w` is
+        heat taken out of the cell by an active cooler (W per cell, constant over the step,
+        > 0 cools) on top of hA towards ambient: m c dT/dt = Q - hA (T - T_amb) - removal.
         """
         # float(): numpy scalars would make every later operation ~3x slower
         i1 = float(current_a)
@@ -209,7 +212,7 @@ class Tecm:
         q = q_irr + q_rev
         soc = state.soc - i_mean * dt_s / self._q_as
         decay, gain = thermal_step_factors(self.cooling_w_per_k * dt_s / self._mc)
-        temp = ambient_k + (t0 - ambient_k) * decay + q * dt_s / self._mc * gain
+        temp = ambient_k + (t0 - ambient_k) * decay + (q - removal_w) * dt_s / self._mc * gain
         v = cell.ocv_at(soc, temp - KELVIN) - i1 * r0_end - u1 - u2
         if v < cell.voltage_min_v:
             flags |= fl.V_LOW
@@ -237,6 +240,7 @@ class Tecm:
         capacity_scale: float | NDArray[np.float64] = 1.0,
         heat_scale: float | NDArray[np.float64] = 1.0,
         with_flags: bool = True,
+        removal_w: float = 0.0,
     ) -> TecmArrays:
         """`step` for N cell states at once under the same current (e.g. a filter's sigma points).
 
@@ -261,7 +265,8 @@ class Tecm:
           state's own end SOC) instead of at each state's end temperature, so a voltage
           error is not read as a temperature error;
         - `with_flags=False` skips the range flags (an estimator's sigma points need none;
-          they cost a tenth of the step).
+          they cost a tenth of the step);
+        - `removal_w`: heat an active cooler takes out (W per cell, as in `step`).
         """
         soc = np.asarray(soc, dtype=float)
         n = soc.shape[0]
@@ -293,7 +298,7 @@ class Tecm:
         q_irr = scale * r0 * ms + (sq1 / r1 + sq2 / r2) / (scale * dt_s)
         q_rev = -i_mean * temp0 * docv
         q = q_irr + q_rev
-        warming = q * np.asarray(heat_scale, dtype=float)
+        warming = q * np.asarray(heat_scale, dtype=float) - removal_w
         soc1 = soc - i_mean * dt_s / (self._q_as * np.asarray(capacity_scale, dtype=float))
         if self.cooling_w_per_k > 0.0:
             x = self.cooling_w_per_k * np.asarray(cooling_scale, dtype=float) * dt_s / self._mc
@@ -320,11 +325,14 @@ class Tecm:
         ambient_k: float,
         pack_current_rms_a: float | None = None,
         hold: Hold = "linear",
+        pack_removal_w: float = 0.0,
     ) -> TecmStep:
-        """`step` driven by the pack current; the result is per cell (see `pack_*`)."""
+        """`step` driven by the pack current (and a cooler's pack heat removal, W); the
+        result is per cell (see `pack_*`)."""
         p = self.pack.parallel
         rms = None if pack_current_rms_a is None else pack_current_rms_a / p
-        return self.step(state, pack_current_a / p, dt_s, ambient_k, rms, hold)
+        removal = pack_removal_w / self.pack.cells
+        return self.step(state, pack_current_a / p, dt_s, ambient_k, rms, hold, removal)
 
     def pack_voltage_v(self, result: TecmStep | TecmState) -> float:
         return self.pack.series * result.voltage_v  # type: ignore[union-attr]

@@ -100,12 +100,14 @@ class Estimator:
         temp_sensor_c: float,
         soc_bms_pct: float,
         ambient_c: float,
+        cooling_w: float = 0.0,
     ) -> Estimate:
         """One tick with pack-level inputs (as the 1 Hz sampler gives them; NaN = stale).
 
         current_a: pack current at the end of the tick (discharge +); current_rms_a: its
         RMS over the tick; voltage_v: pack voltage; temp_sensor_c: the cell temperature
-        sensor's reading; soc_bms_pct: the BMS's SOC; ambient_c: ambient or coolant.
+        sensor's reading; soc_bms_pct: the BMS's SOC; ambient_c: ambient or coolant;
+        cooling_w: heat an active cooler took out of the pack over the tick (W, beyond hA).
         """
         cfg = self.config
         dt = finite(dt_s)
@@ -141,8 +143,10 @@ class Estimator:
         if not self.initialised:
             self._try_initialise(i_cell, cell_v, reading, bms)
             return self._end_tick(i1, reading, {}, 0.0)
+        removal = finite(cooling_w) / self.tecm.pack.cells
+        removal = removal if removal == removal else 0.0  # an unknown cooling: none
         try:
-            return self._filter_tick(dt, i1, rms, current_ok, cell_v, reading, bms)
+            return self._filter_tick(dt, i1, rms, current_ok, cell_v, reading, bms, removal)
         except (np.linalg.LinAlgError, FloatingPointError, ValueError, ZeroDivisionError):
             # numerics that should not happen (a P beyond repair, a NaN from a corrupt
             # state): restart from this tick's measurements rather than raise into the loop
@@ -156,7 +160,7 @@ class Estimator:
 
     def _filter_tick(
         self, dt: float, i1: float, rms: float | None, current_ok: bool, cell_v: float,
-        reading: float, bms: float,
+        reading: float, bms: float, removal_w: float = 0.0,
     ) -> Estimate:  # fmt: skip
         """Predict, the updates this tick's measurements allow, guards; the estimate."""
         cfg = self.config
@@ -164,7 +168,7 @@ class Estimator:
         sp = self._sigma_points
         pred = self._process.predict(
             self._draw(), sp.wm, sp.wc, self.x, self.current_end_a, i1, dt, rms,
-            self.ambient_k, not current_ok,
+            self.ambient_k, not current_ok, removal_w,
         )  # fmt: skip
         moved_k = pred.x[self.at.sensed_temp_k] - self.x[self.at.sensed_temp_k]
         self.x, self.P = x, p = pred.x, pred.P

@@ -62,8 +62,10 @@ class ProcessModel:
         rms_a: float | None,
         ambient_k: float,
         current_unknown: bool,
+        removal_w: float = 0.0,
     ) -> Prediction:
-        """Step the sigma points `sig` (rows; modified in place) from state `x` over dt."""
+        """Step the sigma points `sig` (rows; modified in place) from state `x` over dt;
+        `removal_w` is an active cooler's heat removal per cell (`Tecm.step`)."""
         cfg, at = self.config, self.at
         cell_t0 = sig[:, at.temp_k].copy() if at.sensor_temp_k is not None else None
         f = np.exp(sig[:, self._factor_cols]) if self._factor_cols else None
@@ -76,6 +78,7 @@ class ProcessModel:
             current0_a, current1_a, dt, amb, rms_a, r_scale, cooling_scale,
             params_at=(min(max(x[at.soc], 0.0), 1.0), x[at.temp_k]), ocv_temp_k=x[at.temp_k],
             capacity_scale=capacity_scale, heat_scale=heat_scale, with_flags=False,
+            removal_w=removal_w,
         )  # fmt: skip
         if cell_t0 is not None:
             its = at.sensor_temp_k

@@ -113,8 +113,16 @@ class Pipeline:
             ambient_c=v[_INDEX["ambient_c"]],
         )
 
-    def tick(self, sample: Sample, dt_s: float = 1.0, forecast: bool = True) -> TickResult:
-        """Run one tick; `forecast=False` only advances the state (catching up)."""
+    def tick(
+        self, sample: Sample, dt_s: float = 1.0, forecast: bool = True, cooling_w: float = 0.0
+    ) -> TickResult:
+        """Run one tick; `forecast=False` only advances the state (catching up).
+
+        `cooling_w` is the heat an active cooler (the chiller) took out of the pack over the
+        tick (W): the estimator's model removes it, so its temperature and learned factors
+        stay right. The forecasts leave it out: they say what the pack does if the cooler
+        stops, which is what the advisor sizes its cooling power against.
+        """
         t0 = time.perf_counter()
         self._tick += 1
         self.counters.ticks += 1
@@ -122,7 +130,14 @@ class Pipeline:
             self.counters.stale_ticks += 1
         x = self.inputs(sample, dt_s)
         est = self.estimator.step(
-            dt_s, x.current_a, x.current_rms_a, x.voltage_v, x.temp_c, x.soc_pct, x.ambient_c
+            dt_s,
+            x.current_a,
+            x.current_rms_a,
+            x.voltage_v,
+            x.temp_c,
+            x.soc_pct,
+            x.ambient_c,
+            cooling_w,
         )
         temp_now = est.temp_c if est.initialised else x.temp_c
         soc = est.soc if est.initialised else x.soc_pct / 100.0
