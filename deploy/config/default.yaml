@@ -42,6 +42,8 @@ precool:
   min_on_s: 60.0
   min_off_s: 30.0
   min_power_w: 1000.0         # the least a recommendation asks of the chiller (its minimum output)
+  sigma_margin: 2.0           # advise on the forecast + this many of the estimate's sigma
+  cooler_tau_s: 0.0           # the chiller's coolant lag to the cells, s (0: sized as if none)
 state:
   dir: ""                     # "": $STATE_DIRECTORY (systemd), else ~/.local/state/packtherm
   save_every_s: 10.0

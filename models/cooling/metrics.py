@@ -3,8 +3,9 @@
 - `score`: kelvin-minutes above the limit (the integral of (T - limit)+ over the drive, in
   K min), the peak, the chiller's electric energy and its on/off switches.
 - `judge_starts`: for each start of the compressor, whether a crossing was coming: the plant is run on from its true
-  state at that moment with the true load for `horizon_s` and no new cooling (the coolant's
-  heat removal decaying from what it was). If the pack reaches the limit in that time the
+  state at that moment with the true load and no new cooling (the coolant's heat removal
+  decaying from what it was), for as long as that cooling ran and `horizon_s` more (a
+  crossing the cooling itself prevented counts). If the pack reaches the limit then the
   start was due, with the true lead time until then; if not it was a false start, and the
   electric energy of the cooling it began (until the compressor next stopped) was spent
   on a crossing that never came.
@@ -82,8 +83,12 @@ def judge_starts(
     n = len(trace.time_s)
     for k in cooling_starts(trace):
         state, removal = trace.states[k], trace.delivered_w[k]
+        energy_j, end = 0.0, k + 1
+        while end < n and trace.output_w[end] > 0.0:
+            energy_j += trace.electric_w[end] * float(trace.time_s[end] - trace.time_s[end - 1])
+            end += 1
         true_lead = None
-        for j in range(k, min(k + horizon_s, n - 1)):
+        for j in range(k, min(end + horizon_s, n - 1)):
             dt = float(load.time_s[j + 1] - load.time_s[j])
             if chiller.coolant_tau_s > 0:
                 removal *= math.exp(-dt / chiller.coolant_tau_s)
@@ -94,10 +99,6 @@ def judge_starts(
             if state.temp_k >= limit_k:
                 true_lead = float(load.time_s[j + 1] - load.time_s[k])
                 break
-        energy_j, j = 0.0, k + 1
-        while j < n and trace.output_w[j] > 0.0:
-            energy_j += trace.electric_w[j] * float(trace.time_s[j] - trace.time_s[j - 1])
-            j += 1
         energy = energy_j / J_PER_KWH
         asked = [j for j in (forecast_leads_s or {}) if j <= k]  # the request it answered
         lead = forecast_leads_s[max(asked)] if forecast_leads_s and asked else None

@@ -14,7 +14,8 @@ solved exactly by HiGHS (`scipy.optimize.linprog`). The chiller's least output m
 real set non-convex: a block below half the least output is rounded to off, others up
 to at least it. The pack's heat Q(t) is taken from the last closed-loop run with the
 schedule, and the programme solved again (`iterations`), so the heat's temperature
-dependence is followed. The default energy weight is a tie-break (0.05 K min per kWh):
+dependence is followed; the whole is repeated for ceilings a little below the limit and
+the best true run kept (`backoffs_k`). The default energy weight is a tie-break (0.05 K min per kWh):
 the oracle first minimises the kelvin-minutes, then spends the least energy doing so.
 
 How near optimal: `OracleResult.bound_kmin` is the programme's own optimum on the last
@@ -36,7 +37,7 @@ from packtherm.models.cell.tecm import Tecm
 
 from .chiller import ChillerSpec
 from .loop import CoolingCase, DriveLoad, Observation, Trace, run_closed_loop
-from .metrics import J_PER_KWH
+from .metrics import J_PER_KWH, score
 
 
 class Schedule:
@@ -126,27 +127,39 @@ def oracle_schedule(
     energy_weight: float = 0.05,
     iterations: int = 2,
     stride: int = 5,
+    backoffs_k: tuple[float, ...] = (0.0, 0.05, 0.1, 0.2),
 ) -> OracleResult:
     """The oracle's schedule and run (module docstring). `stride` keeps every stride-th
-    sample in the programme's excess (a coarser integral, a smaller programme)."""
+    sample in the programme's excess (a coarser integral, a smaller programme). The
+    programme is solved for the limit and for ceilings `backoffs_k` below it (the rounding
+    and the linearisation can leave the true plant a little above a schedule that just
+    holds the limit), and the schedule whose true run scores best is kept."""
     if block_s < max(chiller.min_on_s, chiller.min_off_s):
         raise ValueError("block_s must be at least the chiller's minimum on and off times")
     t = np.asarray(load.time_s, float)
     keep = np.arange(0, len(t), stride)
     dt_keep = np.diff(t[keep])
     g_full, blocks = _responses(tecm, chiller, t, block_s)
-    schedule = Schedule(np.zeros(len(t)))
-    trace = run_closed_loop(tecm, chiller, load, case, schedule)
-    lp_kmin = math.nan
-    for _ in range(max(iterations, 1)):
-        delivered_drop = g_full @ _block_outputs(trace, blocks, g_full.shape[1])
-        free = trace.temp_c + delivered_drop  # the same heat without this run's cooling
-        u, lp_kmin = _solve(
-            free[keep], g_full[keep], dt_keep, block_s, case.limit_c, chiller, energy_weight
-        )
-        u = np.where(u < 0.5 * chiller.min_cooling_w, 0.0, np.maximum(u, chiller.min_cooling_w))
-        schedule = Schedule(np.concatenate([u[blocks], [0.0]]))  # [k]: held k -> k + 1
+    best: tuple[float, Schedule, Trace, float, NDArray[np.float64]] | None = None
+    for backoff_k in backoffs_k:
+        schedule = Schedule(np.zeros(len(t)))
         trace = run_closed_loop(tecm, chiller, load, case, schedule)
+        for _ in range(max(iterations, 1)):
+            delivered_drop = g_full @ _block_outputs(trace, blocks, g_full.shape[1])
+            free = trace.temp_c + delivered_drop  # the same heat without this run's cooling
+            u, lp_kmin = _solve(
+                free[keep], g_full[keep], dt_keep, block_s, case.limit_c - backoff_k, chiller,
+                energy_weight,
+            )  # fmt: skip
+            u = np.where(u < 0.5 * chiller.min_cooling_w, 0.0, np.maximum(u, chiller.min_cooling_w))
+            schedule = Schedule(np.concatenate([u[blocks], [0.0]]))  # [k]: held k -> k + 1
+            trace = run_closed_loop(tecm, chiller, load, case, schedule)
+        s = score(trace, case.limit_c)
+        cost = s.kelvin_minutes_above_limit + energy_weight * s.chiller_energy_kwh
+        if best is None or cost < best[0]:
+            best = (cost, schedule, trace, lp_kmin, free)
+    assert best is not None
+    _, schedule, trace, lp_kmin, free = best
     g_fine, _ = _responses(tecm, chiller, t, bound_block_s)
     _, bound = _solve(
         free[keep], g_fine[keep], dt_keep, bound_block_s, case.limit_c, chiller, energy_weight

@@ -15,6 +15,12 @@ For a forecast T(t), t = 1..H s, and a limit T_lim (default 35 degC, the top of 
   rise. Holding the limit itself would have to undo the excess within the first second
   (P = C_pack x excess / 1 s: 40 kW for 0.07 K on a 160S5P bus pack), which no chiller
   can and no controller should be told.
+- the cooler's lag: a chiller's cooling reaches the cells through its coolant loop, a
+  first-order lag of `cooler_tau_s`. Asked for P from now, with D0 reaching the cells now,
+  it has taken out P t_e + D0 tau (1 - e^(-t/tau)) by t, t_e = t - tau (1 - e^(-t/tau)),
+  so P = max_t (C_pack excess(t) - D0 tau (1 - e^(-t/tau)))+ / t_e: more than the
+  lag-free figure for a crossing soon, less while the coolant is already cold. With
+  `cooler_tau_s` 0 (the default) this is the formula above (and D0 plays no part).
 
 The forecast starts from the estimate, whose temperature is uncertain by its sigma (the
 estimator's calibrated one), and over a two-minute horizon a start error carries on almost
@@ -60,13 +66,15 @@ class PrecoolSettings:
     min_off_s: float = 30.0
     min_power_w: float = 1000.0  # the least a recommendation asks for (module docstring)
     sigma_margin: float = 2.0  # advise on the forecast + this many of the estimate's sigma
+    cooler_tau_s: float = 0.0  # the cooler's lag to the cells (module docstring); 0: none
 
     def __post_init__(self) -> None:
         if not (math.isfinite(self.limit_c) and -40.0 <= self.limit_c <= 100.0):
             raise PrecoolSettingsError(
                 f"limit_c: must be within -40..100 degC, got {self.limit_c!r}"
             )
-        for name in ("hysteresis_k", "min_on_s", "min_off_s", "min_power_w", "sigma_margin"):
+        names = ("hysteresis_k", "min_on_s", "min_off_s", "min_power_w", "sigma_margin")
+        for name in (*names, "cooler_tau_s"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
                 raise PrecoolSettingsError(f"{name}: must be a finite number >= 0, got {v!r}")
@@ -108,16 +116,26 @@ def assess(
     limit_c: float,
     pack_thermal_mass_j_per_k: float,
     start_c: float | None = None,
+    cooler_tau_s: float = 0.0,
+    cooling_now_w: float = 0.0,
 ) -> tuple[float, int, int | None, float]:
     """(peak, seconds to the peak, seconds to the first crossing or None, cooling power W)
-    of a forecast `temps_c` (t = 1..H s) that starts at `start_c` now (module docstring)."""
+    of a forecast `temps_c` (t = 1..H s) that starts at `start_c` now, for a cooler of lag
+    `cooler_tau_s` delivering `cooling_now_w` now (module docstring)."""
     t = np.asarray(temps_c, dtype=float)
     k = int(t.argmax())  # ndarray methods: numpy's functions wrap these same calls
     above = (t >= limit_c).nonzero()[0]
     crossing = int(above[0]) + 1 if above.size else None
     ceiling = limit_c if start_c is None or not start_c > limit_c else float(start_c)
-    excess_rate = (np.maximum(t - ceiling, 0.0) / _seconds(len(t))).max() if len(t) else 0.0
-    return float(t[k]), k + 1, crossing, float(pack_thermal_mass_j_per_k * excess_rate)
+    if not len(t):
+        return float("nan"), 0, None, 0.0
+    excess_j = pack_thermal_mass_j_per_k * np.maximum(t - ceiling, 0.0)
+    if cooler_tau_s > 0.0:
+        lagged, effective = _lag_seconds(len(t), float(cooler_tau_s))
+        power = (np.maximum(excess_j - cooling_now_w * lagged, 0.0) / effective).max()
+    else:
+        power = (excess_j / _seconds(len(t))).max()
+    return float(t[k]), k + 1, crossing, float(power)
 
 
 @functools.cache
@@ -126,6 +144,17 @@ def _seconds(n: int) -> NDArray[np.float64]:
     seconds = np.arange(1, n + 1, dtype=float)
     seconds.flags.writeable = False
     return seconds
+
+
+@functools.cache
+def _lag_seconds(n: int, tau_s: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(tau (1 - e^(-t/tau)), t - tau (1 - e^(-t/tau))) for t = 1..n s (read-only)."""
+    t = _seconds(n)
+    lagged = -tau_s * np.expm1(-t / tau_s)
+    effective = t - lagged
+    for a in (lagged, effective):
+        a.flags.writeable = False
+    return lagged, effective
 
 
 class PrecoolAdvisor:
@@ -144,15 +173,17 @@ class PrecoolAdvisor:
         now_s: float,
         start_c: float | None = None,
         sigma_k: float = 0.0,
+        cooling_now_w: float = 0.0,
     ) -> Advice:
         """The advice for a forecast made at `now_s` from `start_c` degC, an estimate of
-        1-sigma `sigma_k` (an unknown sigma, NaN, adds no margin)."""
+        1-sigma `sigma_k` (an unknown sigma, NaN, adds no margin), with the cooler taking
+        `cooling_now_w` out of the pack now (the forecast is of the pack without it)."""
         s = self.settings
         margin = s.sigma_margin * sigma_k if sigma_k == sigma_k and sigma_k > 0 else 0.0
         start = None if start_c is None else start_c + margin
         peak, peak_in, crossing, power = assess(
             np.asarray(temps_c, dtype=float) + margin, s.limit_c,
-            self.pack_thermal_mass_j_per_k, start,
+            self.pack_thermal_mass_j_per_k, start, s.cooler_tau_s, cooling_now_w,
         )  # fmt: skip
         held_for = now_s - self.since_s
         if not self.recommend:

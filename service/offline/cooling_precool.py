@@ -27,7 +27,8 @@ from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.cooling.chiller import ChillerSpec
 from packtherm.models.cooling.loop import Observation, SensorSpec
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
-from packtherm.service.onboard.config import ServiceConfig, load_config
+from packtherm.service.errors import UserError
+from packtherm.service.onboard.config import ConfigError, ServiceConfig, load_config
 from packtherm.service.onboard.pipeline import Pipeline
 from packtherm.service.onboard.sampler import Sample
 
@@ -42,7 +43,8 @@ def precool_config(
     sensor: SensorSpec,
 ) -> ServiceConfig:
     """The bundled service configuration for this vehicle: its pack, passive hA and CAN
-    temperature sensor, the limit, and the chiller's least output as the advice's minimum.
+    temperature sensor, the limit, the chiller's least output as the advice's minimum and
+    its coolant lag as the cooler's.
     Only the advice's scenario is forecast (the others feed no decision)."""
     overrides: dict[str, Any] = {
         "pack.layout": str(pack),
@@ -52,10 +54,14 @@ def precool_config(
         "sensor.lag_s": sensor.lag_s,
         "precool.limit_c": limit_c,
         "precool.min_power_w": chiller.min_cooling_w,
+        "precool.cooler_tau_s": chiller.coolant_tau_s,
         "forecast.scenarios": ["heat-average"],
         "forecast.advice_scenario": "heat-average",
     }
-    return load_config(None, env={}, overrides=overrides)
+    try:
+        return load_config(None, env={}, overrides=overrides)
+    except ConfigError as exc:  # a limit or chiller the service's settings refuse
+        raise UserError(f"precool: {exc}") from None
 
 
 class PrecoolController:

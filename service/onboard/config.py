@@ -229,6 +229,8 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
         min_on_s=pc.number("min_on_s", ge=0),
         min_off_s=pc.number("min_off_s", ge=0),
         min_power_w=pc.number("min_power_w", ge=0),
+        sigma_margin=pc.number("sigma_margin", ge=0, le=10),
+        cooler_tau_s=pc.number("cooler_tau_s", ge=0, le=3600),
     )
     st = sections["state"]
     state_dir = _state_dir(st, path)

@@ -164,7 +164,11 @@ class Pipeline:
             main = forecasts.get(self.config.advice_scenario)
             if main is not None:
                 advice = self.advisor.update(
-                    main.temps_c, float(self._tick), main.start_temp_c, est.temp_sigma_k
+                    main.temps_c,
+                    float(self._tick),
+                    main.start_temp_c,
+                    est.temp_sigma_k,
+                    cooling_w,
                 )
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 

@@ -1,0 +1,75 @@
+"""`packtherm cooling-sim`: cooling.json follows its schema and holds what the run did; a
+user's mistake is one line and exit 2, never a traceback."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import jsonschema
+import pytest
+
+from packtherm.deploy import bundled
+from packtherm.service.cli import main
+
+SCHEMA = json.loads(
+    (Path(__file__).resolve().parents[1] / "docs/schemas/cooling.schema.json").read_text()
+)
+
+
+def _short_drive(tmp_path: Path, seconds: int = 480) -> Path:
+    """The bundled aggressive bus drive's first `seconds` (drive-log CSV)."""
+    lines = bundled("logs/bus-route-aggressive-25c.drive.csv").read_text().splitlines()
+    out = tmp_path / "short.csv"
+    out.write_text("\n".join(lines[: seconds + 2]) + "\n")
+    return out
+
+
+def test_cooling_json_follows_its_schema_and_the_plot_is_written(tmp_path, capsys):
+    drive = _short_drive(tmp_path)
+    out = tmp_path / "out"
+    argv = ["cooling-sim", str(drive), "--pack", "160S5P", "--ambient-c", "40", "--start-c",
+            "34.3", "--limit-c", "35", "--chiller-kw", "6", "--out", str(out)]  # fmt: skip
+    assert main(argv) == 0
+    doc = json.loads((out / "cooling.json").read_text())
+    jsonschema.validate(doc, SCHEMA)
+    (entry,) = doc["drives"]
+    assert entry["name"] == "short" and entry["ambient_c"] == 40.0
+    assert set(entry["controllers"]) == {"thermostat", "precool", "oracle"}
+    assert (out / entry["plot"]).stat().st_size > 10_000
+    thermo = entry["controllers"]["thermostat"]
+    assert thermo["chiller_energy_kwh"] > 0 and thermo["starts"] >= 1  # it had to cool
+    assert doc["chiller"]["max_cooling_w"] == 6000.0
+    oracle = entry["controllers"]["oracle"]
+    assert oracle["kelvin_minutes_above_limit"] <= thermo["kelvin_minutes_above_limit"] + 1e-9
+    assert "short: thermostat" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--pack", "160X5"], "--pack: pack layout must look like '160S20P'"),
+        (["--controllers", "thermostat,pid"], "--controllers must name some of"),
+        (["--chiller-kw", "0"], "--chiller-kw must be within 1..100 kW"),
+        (["--plant-cell", "/no/cell.yaml"], "no such file: /no/cell.yaml"),
+    ],
+)
+def test_bad_arguments_one_line_exit_2(tmp_path, capsys, args, message):
+    drive = _short_drive(tmp_path, 30)
+    assert main(["cooling-sim", str(drive), "--out", str(tmp_path / "o"), *args]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and message in err and "Traceback" not in err
+
+
+def test_a_missing_drive_is_one_line_exit_2(tmp_path, capsys):
+    assert main(["cooling-sim", str(tmp_path / "nope.csv"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"packtherm cooling-sim: error: no such file: {tmp_path / 'nope.csv'}"
+
+
+def test_a_drive_log_without_current_is_one_line_exit_2(tmp_path, capsys):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("time_s,speed_kmh\n0,0\n1,1\n")
+    assert main(["cooling-sim", str(bad), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and "bad.csv" in err
