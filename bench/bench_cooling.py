@@ -1,0 +1,158 @@
+"""Closed-loop cooling: the service's pre-cooling against a thermostat and an oracle.
+
+    python bench/bench_cooling.py [--out bench/results/cooling.json] [--chiller-kw 8 5]
+
+Hot, high-load drives (issue 30): `packtherm simulate` on the 160S5P bus (deploy/vehicles/
+city-bus-160s5p.yaml), the aggressive driver, the bus route twice (15 km), a terminus
+charge of 300 s at 2C or 3C, ambient 35, 40 and 45 degC; cached outside the repository
+($PACKTHERM_CACHE_DIR/../cooling-drives, else ~/.cache/packtherm/cooling-drives). Each
+drive then runs through `packtherm cooling-sim` (start 30 degC, limit 35 degC, the
+drive's own ambient) for each chiller size (its cooling.json and plots beside the drives,
+in cooling-runs/), and per drive and pooled the targets:
+
+- precool kelvin-minutes above the limit <= 0.5 x the thermostat's + 0.05;
+- precool chiller energy <= 1.1 x the thermostat's;
+- precool kelvin-minutes <= 1.25 x the oracle's + 0.1.
+
+Printed as a table; written with every figure to the JSON (met or not).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+from typing import Any
+
+ROOT = Path(__file__).resolve().parents[1]
+VEHICLE = ROOT / "deploy/vehicles/city-bus-160s5p.yaml"
+# (ambient degC, seed, charge C-rate)
+DRIVES = [(35, 11, 2), (35, 12, 3), (40, 13, 2), (40, 14, 3), (45, 15, 2), (45, 16, 3)]
+TARGETS = {"vs_thermostat_kmin": (0.5, 0.05), "vs_thermostat_energy": 1.1,
+           "vs_oracle_kmin": (1.25, 0.1)}  # fmt: skip
+
+
+def drive_dir() -> Path:
+    env = os.environ.get("PACKTHERM_CACHE_DIR")
+    base = Path(env).parent if env else Path.home() / ".cache" / "packtherm"
+    return base / "cooling-drives"
+
+
+def make_drives() -> list[Path]:
+    """The drive logs, simulated once and cached (simulate is deterministic by its seed)."""
+    out = []
+    for ambient, seed, rate in DRIVES:
+        d = drive_dir() / f"aggr-{ambient}c-s{seed}-chg{rate}"
+        if not (d / "drive.csv").is_file():
+            cmd = [sys.executable, "-m", "packtherm.service.cli", "simulate", "--driver",
+                   "aggressive", "--ambient", str(ambient), "--seed", str(seed), "--charging",
+                   "--charge-rate", str(rate), "--route-scale", "2", "--vehicle", str(VEHICLE),
+                   "--out", str(d)]  # fmt: skip
+            subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        out.append(d / "drive.csv")
+    return out
+
+
+def judge(c: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    """The three targets on one drive's (or the pool's) controller figures."""
+    th, pre, orc = c["thermostat"], c["precool"], c["oracle"]
+    k_th, k_pre, k_or = (x["kelvin_minutes_above_limit"] for x in (th, pre, orc))
+    a, b = TARGETS["vs_thermostat_kmin"]
+    e_ratio = (
+        pre["chiller_energy_kwh"] / th["chiller_energy_kwh"] if th["chiller_energy_kwh"] else None
+    )
+    oa, ob = TARGETS["vs_oracle_kmin"]
+    return {
+        "kmin_vs_thermostat_met": k_pre <= a * k_th + b,
+        "energy_ratio_vs_thermostat": None if e_ratio is None else round(e_ratio, 3),
+        "energy_vs_thermostat_met": e_ratio is not None and e_ratio <= TARGETS["vs_thermostat_energy"],
+        "kmin_vs_oracle_met": k_pre <= oa * k_or + ob,
+    }  # fmt: skip
+
+
+def run_case(drives: list[Path], chiller_kw: float, work: Path) -> dict[str, Any]:
+    from packtherm.service.cli import main
+
+    out = work / f"chiller-{chiller_kw:g}kw"
+    argv = ["cooling-sim", *map(str, drives), "--pack", "160S5P", "--start-c", "30",
+            "--limit-c", "35", "--chiller-kw", str(chiller_kw), "--out", str(out)]  # fmt: skip
+    if main(argv) != 0:
+        raise SystemExit("cooling-sim failed")
+    doc = json.loads((out / "cooling.json").read_text())
+    rows = []
+    pool: dict[str, dict[str, float]] = {}
+    for d in doc["drives"]:
+        c = d["controllers"]
+        rows.append({"drive": d["name"], "ambient_c": d["ambient_c"], **judge(c),
+                     "controllers": {n: {k: v for k, v in e.items() if k != "start_list"}
+                                     for n, e in c.items()}})  # fmt: skip
+        for n, e in c.items():
+            p = pool.setdefault(n, {"kelvin_minutes_above_limit": 0.0, "chiller_energy_kwh": 0.0})
+            p["kelvin_minutes_above_limit"] += e["kelvin_minutes_above_limit"]
+            p["chiller_energy_kwh"] += e["chiller_energy_kwh"]
+    pre = [s for d in doc["drives"] for s in d["controllers"]["precool"]["start_list"]]
+    false = [s for s in pre if not s["came"]]
+    return {
+        "chiller_kw": chiller_kw,
+        "settings": {k: doc[k] for k in ("pack", "plant", "chiller", "sensor", "start_c", "limit_c")},
+        "drives": rows,
+        "pooled": {"controllers": pool, **judge(pool)},
+        "precool_starts": len(pre),
+        "precool_false_starts": len(false),
+        "precool_false_start_energy_kwh": round(sum(s["energy_kwh"] for s in false), 4),
+        "precool_lead_times_s": [s["forecast_lead_s"] for s in pre if s["came"]],
+        "precool_true_lead_times_s": [s["true_lead_s"] for s in pre if s["came"]],
+        "drives_meeting_all": sum(
+            r["kmin_vs_thermostat_met"] and r["energy_vs_thermostat_met"] and r["kmin_vs_oracle_met"]
+            for r in rows
+        ),
+    }  # fmt: skip
+
+
+def table(case: dict[str, Any]) -> str:
+    lines = [f"chiller {case['chiller_kw']:g} kW cooling (COP {case['settings']['chiller']['cop']:g})",
+             f"{'drive':<20} {'K min th/pre/orc':>22} {'kWh th/pre/orc':>20} {'E ratio':>7}  met"]  # fmt: skip
+    for r in [*case["drives"], {"drive": "pooled", **case["pooled"]}]:
+        c = r["controllers"]
+        k = "/".join(
+            f"{c[n]['kelvin_minutes_above_limit']:.3f}" for n in ("thermostat", "precool", "oracle")
+        )
+        e = "/".join(
+            f"{c[n]['chiller_energy_kwh']:.3f}" for n in ("thermostat", "precool", "oracle")
+        )
+        met = "".join(
+            "y" if r[m] else "n"
+            for m in ("kmin_vs_thermostat_met", "energy_vs_thermostat_met", "kmin_vs_oracle_met")
+        )
+        ratio = r["energy_ratio_vs_thermostat"]
+        lines.append(f"{r['drive']:<20} {k:>22} {e:>20} {ratio if ratio is not None else '-':>7}  {met}")  # fmt: skip
+    lines.append(
+        f"precool starts {case['precool_starts']}, false {case['precool_false_starts']} "
+        f"({case['precool_false_start_energy_kwh']:.4f} kWh); forecast lead times "
+        f"{case['precool_lead_times_s']} s (true {case['precool_true_lead_times_s']} s)"
+    )
+    return "\n".join(lines)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--out", default=str(ROOT / "bench/results/cooling.json"))
+    ap.add_argument("--chiller-kw", type=float, nargs="+", default=[8.0, 5.0])
+    args = ap.parse_args()
+    drives = make_drives()
+    cases = []
+    work = drive_dir().parent / "cooling-runs"  # cooling.json and the plots, per chiller size
+    for kw in args.chiller_kw:
+        case = run_case(drives, kw, work)
+        print(table(case), flush=True)
+        cases.append(case)
+    doc = {"schema": "packtherm.bench-cooling/1", "targets": TARGETS, "cases": cases}
+    Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"-> {args.out}")
+
+
+if __name__ == "__main__":
+    main()
