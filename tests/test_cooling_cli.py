@@ -52,6 +52,8 @@ def test_cooling_json_follows_its_schema_and_the_plot_is_written(tmp_path, capsy
         (["--controllers", "thermostat,pid"], "--controllers must name some of"),
         (["--chiller-kw", "0"], "--chiller-kw must be within 1..100 kW"),
         (["--plant-cell", "/no/cell.yaml"], "no such file: /no/cell.yaml"),
+        (["--set", "sigma_margin"], "--set must look like section.key=value"),
+        (["--set", "precool.sigma_margin=-1"], "precool.sigma_margin"),
     ],
 )
 def test_bad_arguments_one_line_exit_2(tmp_path, capsys, args, message):

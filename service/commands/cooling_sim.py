@@ -58,6 +58,10 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant-cell", help=f"the plant's cell file (default: bundled {PLANT_CELL})")
     p.add_argument("--passive-w-per-k", type=float, default=PASSIVE_W_PER_K,
                    help=f"passive hA per cell to ambient, W/K (default {PASSIVE_W_PER_K:g})")  # fmt: skip
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="a setting of the service's configuration for precool, dotted as in "
+                   "its file (e.g. precool.sigma_margin=3, forecast.advice_scenario=aggressive); "
+                   "repeatable")  # fmt: skip
     p.add_argument("--out", required=True, help="output directory (created if missing)")
     p.set_defaults(func=run)
 
@@ -89,6 +93,22 @@ def _check(args: argparse.Namespace) -> tuple[PackLayout, tuple[str, ...]]:
     return pack, names
 
 
+def _settings(items: list[str]) -> dict[str, Any]:
+    """--set KEY=VALUE items as config overrides (a number, true/false, or the text)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or "." not in key.strip(" ."):
+            raise UserError(f"--set must look like section.key=value, got {item!r}")
+        v: Any = value.strip()
+        try:
+            v = float(v)
+        except ValueError:
+            v = {"true": True, "false": False}.get(v.lower(), v)
+        out[key.strip()] = v
+    return out
+
+
 def _load(path: str, ambient_c: float | None) -> tuple[DriveLoad, float]:
     try:
         table = read_drive_log(path)
@@ -115,7 +135,10 @@ def run(args: argparse.Namespace) -> int:
         raise UserError(f"--out: cannot create {out} ({exc.strerror})") from None
     chiller = ChillerSpec(max_cooling_w=args.chiller_kw * 1000.0)
     sensor = SensorSpec()
-    setup = CoolingSetup(Tecm(cell, pack, args.passive_w_per_k), chiller, sensor)
+    settings = _settings(args.set)
+    setup = CoolingSetup(
+        Tecm(cell, pack, args.passive_w_per_k), chiller, sensor, service_settings=settings
+    )
     drives: list[dict[str, Any]] = []
     for path in args.drives:
         load, amb = _load(path, args.ambient_c)
@@ -141,6 +164,7 @@ def run(args: argparse.Namespace) -> int:
         "sensor": dataclasses.asdict(sensor),
         "start_c": args.start_c,
         "limit_c": args.limit_c,
+        "service_settings": settings,
         "drives": drives,
     }
     (out / "cooling.json").write_text(json.dumps(doc, indent=1) + "\n")

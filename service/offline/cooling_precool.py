@@ -17,6 +17,7 @@ do without the chiller, and how much cooling keeps it under the limit.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -41,11 +42,13 @@ def precool_config(
     limit_c: float,
     chiller: ChillerSpec,
     sensor: SensorSpec,
+    settings: Mapping[str, Any] | None = None,
 ) -> ServiceConfig:
     """The bundled service configuration for this vehicle: its pack, passive hA and CAN
     temperature sensor, the limit, the chiller's least output as the advice's minimum and
     its coolant lag as the cooler's.
-    Only the advice's scenario is forecast (the others feed no decision)."""
+    Only the advice's scenario is forecast (the others feed no decision). `settings`
+    (dotted config keys, e.g. {"precool.sigma_margin": 3}) go on top."""
     overrides: dict[str, Any] = {
         "pack.layout": str(pack),
         "pack.cooling_w_per_k": passive_w_per_k,
@@ -58,6 +61,10 @@ def precool_config(
         "forecast.scenarios": ["heat-average"],
         "forecast.advice_scenario": "heat-average",
     }
+    extra = dict(settings or {})
+    if "forecast.advice_scenario" in extra and "forecast.scenarios" not in extra:
+        extra["forecast.scenarios"] = [extra["forecast.advice_scenario"]]
+    overrides.update(extra)
     try:
         return load_config(None, env={}, overrides=overrides)
     except ConfigError as exc:  # a limit or chiller the service's settings refuse

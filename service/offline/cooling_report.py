@@ -10,7 +10,8 @@ gave; for the oracle the programme's optimum and the finer relaxation's bound.
 from __future__ import annotations
 
 import dataclasses
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from typing import Any
 
 from packtherm.models.cell.tecm import Tecm
@@ -41,6 +42,7 @@ class CoolingSetup:
     sensor: SensorSpec
     thermostat_hysteresis_k: float = 2.0  # two steps of a 1 degC reading: one would flicker
     horizon_s: int = 120  # the forecast's, for judging starts
+    service_settings: Mapping[str, Any] = field(default_factory=dict)  # dotted config keys
 
 
 def run_drive_controllers(
@@ -68,7 +70,7 @@ def run_drive_controllers(
             else:
                 config = precool_config(
                     setup.plant.pack, setup.plant.cooling_w_per_k, case.limit_c,
-                    setup.chiller, setup.sensor,
+                    setup.chiller, setup.sensor, setup.service_settings,
                 )  # fmt: skip
                 ctrl = PrecoolController(config)
             trace = run_closed_loop(setup.plant, setup.chiller, load, case, ctrl, setup.sensor)
