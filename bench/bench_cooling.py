@@ -1,13 +1,13 @@
 """Closed-loop cooling: the service's pre-cooling against a thermostat and an oracle.
 
-    python bench/bench_cooling.py [--out bench/results/cooling.json] [--chiller-kw 8 5]
+    python bench/bench_cooling.py [--out bench/results/cooling.json]
 
 Hot, high-load drives (issue 30): `packtherm simulate` on the 160S5P bus (deploy/vehicles/
 city-bus-160s5p.yaml), the aggressive driver, the bus route twice (15 km), a terminus
 charge of 300 s at 2C or 3C, ambient 35, 40 and 45 degC; cached outside the repository
 ($PACKTHERM_CACHE_DIR/../cooling-drives, else ~/.cache/packtherm/cooling-drives). Each
 drive then runs through `packtherm cooling-sim` (start 30 degC, limit 35 degC, the
-drive's own ambient) for each chiller size (its cooling.json and plots beside the drives,
+drive's own ambient) for each of `CASES` (its cooling.json and plots beside the drives,
 in cooling-runs/), and per drive and pooled the targets:
 
 - precool kelvin-minutes above the limit <= 0.5 x the thermostat's + 0.05;
@@ -31,6 +31,11 @@ ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "deploy/vehicles/city-bus-160s5p.yaml"
 # (ambient degC, seed, charge C-rate)
 DRIVES = [(35, 11, 2), (35, 12, 3), (40, 13, 2), (40, 14, 3), (45, 15, 2), (45, 16, 3)]
+# (chiller cooling kW, the service's settings for precool): its defaults at the top and the
+# bottom of the 5-10 kW range, and at 5 kW with a 0.5 K reserve (the advice's limit 34.5)
+CASES: list[tuple[float, dict[str, Any]]] = [
+    (8.0, {}), (5.0, {}), (5.0, {"precool.limit_c": 34.5}),
+]  # fmt: skip
 TARGETS = {"vs_thermostat_kmin": (0.5, 0.05), "vs_thermostat_energy": 1.1,
            "vs_oracle_kmin": (1.25, 0.1)}  # fmt: skip
 
@@ -73,12 +78,16 @@ def judge(c: dict[str, dict[str, Any]]) -> dict[str, Any]:
     }  # fmt: skip
 
 
-def run_case(drives: list[Path], chiller_kw: float, work: Path) -> dict[str, Any]:
+def run_case(
+    drives: list[Path], chiller_kw: float, settings: dict[str, Any], work: Path
+) -> dict[str, Any]:
     from packtherm.service.cli import main
 
-    out = work / f"chiller-{chiller_kw:g}kw"
+    label = f"chiller-{chiller_kw:g}kw" + "".join(f"-{k}={v}" for k, v in settings.items())
+    out = work / label
+    sets = [a for k, v in settings.items() for a in ("--set", f"{k}={v}")]
     argv = ["cooling-sim", *map(str, drives), "--pack", "160S5P", "--start-c", "30",
-            "--limit-c", "35", "--chiller-kw", str(chiller_kw), "--out", str(out)]  # fmt: skip
+            "--limit-c", "35", "--chiller-kw", str(chiller_kw), *sets, "--out", str(out)]  # fmt: skip
     if main(argv) != 0:
         raise SystemExit("cooling-sim failed")
     doc = json.loads((out / "cooling.json").read_text())
@@ -96,7 +105,9 @@ def run_case(drives: list[Path], chiller_kw: float, work: Path) -> dict[str, Any
     pre = [s for d in doc["drives"] for s in d["controllers"]["precool"]["start_list"]]
     false = [s for s in pre if not s["came"]]
     return {
+        "case": label,
         "chiller_kw": chiller_kw,
+        "service_settings": settings,
         "settings": {k: doc[k] for k in ("pack", "plant", "chiller", "sensor", "start_c", "limit_c")},
         "drives": rows,
         "pooled": {"controllers": pool, **judge(pool)},
@@ -113,8 +124,10 @@ def run_case(drives: list[Path], chiller_kw: float, work: Path) -> dict[str, Any
 
 
 def table(case: dict[str, Any]) -> str:
-    lines = [f"chiller {case['chiller_kw']:g} kW cooling (COP {case['settings']['chiller']['cop']:g})",
-             f"{'drive':<20} {'K min th/pre/orc':>22} {'kWh th/pre/orc':>20} {'E ratio':>7}  met"]  # fmt: skip
+    lines = [f"{case['case']}: chiller {case['chiller_kw']:g} kW cooling (COP "
+             f"{case['settings']['chiller']['cop']:g}), precool settings {case['service_settings'] or 'the defaults'}",
+             f"{'drive':<20} {'K min th/pre/orc':>22} {'kWh th/pre/orc':>20} {'E ratio':>7}  met"
+             f"  {'end degC th/pre/orc':>20}"]  # fmt: skip
     for r in [*case["drives"], {"drive": "pooled", **case["pooled"]}]:
         c = r["controllers"]
         k = "/".join(
@@ -128,7 +141,10 @@ def table(case: dict[str, Any]) -> str:
             for m in ("kmin_vs_thermostat_met", "energy_vs_thermostat_met", "kmin_vs_oracle_met")
         )
         ratio = r["energy_ratio_vs_thermostat"]
-        lines.append(f"{r['drive']:<20} {k:>22} {e:>20} {ratio if ratio is not None else '-':>7}  {met}")  # fmt: skip
+        end = "/".join(
+            f"{c[n]['end_c']:.2f}" for n in ("thermostat", "precool", "oracle") if "end_c" in c[n]
+        )
+        lines.append(f"{r['drive']:<20} {k:>22} {e:>20} {ratio if ratio is not None else '-':>7}  {met}  {end:>20}")  # fmt: skip
     lines.append(
         f"precool starts {case['precool_starts']}, false {case['precool_false_starts']} "
         f"({case['precool_false_start_energy_kwh']:.4f} kWh); forecast lead times "
@@ -140,13 +156,12 @@ def table(case: dict[str, Any]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--out", default=str(ROOT / "bench/results/cooling.json"))
-    ap.add_argument("--chiller-kw", type=float, nargs="+", default=[8.0, 5.0])
     args = ap.parse_args()
     drives = make_drives()
     cases = []
     work = drive_dir().parent / "cooling-runs"  # cooling.json and the plots, per chiller size
-    for kw in args.chiller_kw:
-        case = run_case(drives, kw, work)
+    for kw, settings in CASES:
+        case = run_case(drives, kw, settings, work)
         print(table(case), flush=True)
         cases.append(case)
     doc = {"schema": "packtherm.bench-cooling/1", "targets": TARGETS, "cases": cases}

@@ -34,6 +34,7 @@ class Score:
     chiller_energy_kwh: float  # electric
     switches: int
     seconds_above_limit: float
+    end_c: float  # where the drive left the pack: energy not spent shows as a warmer end
 
 
 def score(trace: Trace, limit_c: float) -> Score:
@@ -46,6 +47,7 @@ def score(trace: Trace, limit_c: float) -> Score:
         chiller_energy_kwh=trace.electric_j / J_PER_KWH,
         switches=trace.switches,
         seconds_above_limit=float(np.sum(dt[excess[1:] > 0.0])),
+        end_c=float(trace.temp_c[-1]),
     )
 
 
