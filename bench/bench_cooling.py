@@ -14,7 +14,11 @@ in cooling-runs/), and per drive and pooled the targets:
 - precool chiller energy <= 1.1 x the thermostat's;
 - precool kelvin-minutes <= 1.25 x the oracle's + 0.1.
 
-Printed as a table; written with every figure to the JSON (met or not).
+Beside the energy ratio, the same with the cold a precool run left in the pack beyond
+the thermostat's end credited (C_pack x (T_end,thermostat - T_end,precool) / COP): a run
+that ends cooler has spent energy the next drive would otherwise spend. Not a target,
+but it says how much of an energy ratio is the end state. Printed as a table; written with
+every figure to the JSON (met or not).
 """
 
 from __future__ import annotations
@@ -61,8 +65,10 @@ def make_drives() -> list[Path]:
     return out
 
 
-def judge(c: dict[str, dict[str, Any]]) -> dict[str, Any]:
-    """The three targets on one drive's (or the pool's) controller figures."""
+def judge(c: dict[str, dict[str, Any]], credit_kwh: float | None = None) -> dict[str, Any]:
+    """The three targets on one drive's (or the pool's) controller figures; `credit_kwh`,
+    if given, is the electric energy the cold precool left in the pack beyond the
+    thermostat's end (reported beside the target, not in it)."""
     th, pre, orc = c["thermostat"], c["precool"], c["oracle"]
     k_th, k_pre, k_or = (x["kelvin_minutes_above_limit"] for x in (th, pre, orc))
     a, b = TARGETS["vs_thermostat_kmin"]
@@ -75,6 +81,9 @@ def judge(c: dict[str, dict[str, Any]]) -> dict[str, Any]:
         "energy_ratio_vs_thermostat": None if e_ratio is None else round(e_ratio, 3),
         "energy_vs_thermostat_met": e_ratio is not None and e_ratio <= TARGETS["vs_thermostat_energy"],
         "kmin_vs_oracle_met": k_pre <= oa * k_or + ob,
+        "energy_ratio_end_adjusted": None
+        if credit_kwh is None or not th["chiller_energy_kwh"]
+        else round((pre["chiller_energy_kwh"] - credit_kwh) / th["chiller_energy_kwh"], 3),
     }  # fmt: skip
 
 
@@ -93,9 +102,14 @@ def run_case(
     doc = json.loads((out / "cooling.json").read_text())
     rows = []
     pool: dict[str, dict[str, float]] = {}
+    credits: list[float] = []
     for d in doc["drives"]:
         c = d["controllers"]
-        rows.append({"drive": d["name"], "ambient_c": d["ambient_c"], **judge(c),
+        # the cold a precool run left in the pack beyond the thermostat's end, as electric kWh
+        credit = (doc["plant"]["pack_thermal_mass_j_per_k"] * (c["thermostat"]["end_c"] - c["precool"]["end_c"])
+                  / doc["chiller"]["cop"] / 3.6e6)  # fmt: skip
+        credits.append(credit)
+        rows.append({"drive": d["name"], "ambient_c": d["ambient_c"], **judge(c, credit),
                      "controllers": {n: {k: v for k, v in e.items() if k != "start_list"}
                                      for n, e in c.items()}})  # fmt: skip
         for n, e in c.items():
@@ -110,7 +124,7 @@ def run_case(
         "service_settings": settings,
         "settings": {k: doc[k] for k in ("pack", "plant", "chiller", "sensor", "start_c", "limit_c")},
         "drives": rows,
-        "pooled": {"controllers": pool, **judge(pool)},
+        "pooled": {"controllers": pool, **judge(pool, sum(credits))},
         "precool_starts": len(pre),
         "precool_false_starts": len(false),
         "precool_false_start_energy_kwh": round(sum(s["energy_kwh"] for s in false), 4),
@@ -127,7 +141,7 @@ def table(case: dict[str, Any]) -> str:
     lines = [f"{case['case']}: chiller {case['chiller_kw']:g} kW cooling (COP "
              f"{case['settings']['chiller']['cop']:g}), precool settings {case['service_settings'] or 'the defaults'}",
              f"{'drive':<20} {'K min th/pre/orc':>22} {'kWh th/pre/orc':>20} {'E ratio':>7}  met"
-             f"  {'end degC th/pre/orc':>20}"]  # fmt: skip
+             f"  {'end degC th/pre/orc':>20} {'E ratio end-adj':>15}"]  # fmt: skip
     for r in [*case["drives"], {"drive": "pooled", **case["pooled"]}]:
         c = r["controllers"]
         k = "/".join(
@@ -144,7 +158,7 @@ def table(case: dict[str, Any]) -> str:
         end = "/".join(
             f"{c[n]['end_c']:.2f}" for n in ("thermostat", "precool", "oracle") if "end_c" in c[n]
         )
-        lines.append(f"{r['drive']:<20} {k:>22} {e:>20} {ratio if ratio is not None else '-':>7}  {met}  {end:>20}")  # fmt: skip
+        lines.append(f"{r['drive']:<20} {k:>22} {e:>20} {ratio if ratio is not None else '-':>7}  {met}  {end:>20} {r['energy_ratio_end_adjusted']:>15}")  # fmt: skip
     lines.append(
         f"precool starts {case['precool_starts']}, false {case['precool_false_starts']} "
         f"({case['precool_false_start_energy_kwh']:.4f} kWh); forecast lead times "

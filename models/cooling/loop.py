@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from packtherm.models.cell.tecm import Tecm, TecmState
+from packtherm.models.estimation.replay import SensorSpec
 from packtherm.models.estimation.sensor import lag_step, quantise
 from packtherm.models.units import KELVIN
 
@@ -53,14 +54,8 @@ class CoolingCase:
     limit_c: float = 35.0
 
 
-@dataclass(frozen=True)
-class SensorSpec:
-    """The CAN temperature as a vehicle reads it (1 degC steps by default)."""
-
-    step_k: float = 1.0
-    noise_k: float = 0.02
-    lag_s: float = 0.0
-    seed: int = 0
+# the CAN temperature as a vehicle reads it: 1 degC steps, the service config's noise
+VEHICLE_SENSOR = SensorSpec(step_k=1.0, noise_k=0.02)
 
 
 @dataclass(frozen=True)
@@ -117,11 +112,12 @@ def run_closed_loop(
     load: DriveLoad,
     case: CoolingCase,
     controller: Controller,
-    sensor: SensorSpec | None = None,
+    sensor: SensorSpec = VEHICLE_SENSOR,
+    seed: int = 0,
 ) -> Trace:
-    """Run `controller` on the plant `tecm` (its hA the passive cooling) over the drive."""
-    sensor = sensor or SensorSpec()
-    rng = np.random.default_rng(sensor.seed)
+    """Run `controller` on the plant `tecm` (its hA the passive cooling) over the drive;
+    `sensor` makes the CAN temperature (its noise drawn from `seed`)."""
+    rng = np.random.default_rng(seed)
     chiller = Chiller(chiller_spec)
     t, cur = np.asarray(load.time_s, float), np.asarray(load.current_a, float)
     n = len(t)
@@ -129,6 +125,9 @@ def run_closed_loop(
     soc_truth = plant_soc(tecm, load)
     bms = soc_truth * 100.0 if load.bms_soc_pct is None else load.bms_soc_pct
     noise = rng.normal(0.0, sensor.noise_k, n) if sensor.noise_k > 0 else np.zeros(n)
+    noise += sensor.offset_k
+    for a, b in sensor.dropouts_s:  # no reading in a dropout
+        noise[(t >= a) & (t <= b)] = np.nan
     arrays = {name: np.zeros(n) for name in ("command", "output", "electric", "delivered", "heat")}
     temp, reading = np.empty(n), np.empty(n)
     p = tecm.pack.parallel

@@ -23,7 +23,7 @@ from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.csv_log import LogFormatError, read_drive_log
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.cooling.chiller import ChillerSpec
-from packtherm.models.cooling.loop import CoolingCase, DriveLoad, SensorSpec
+from packtherm.models.cooling.loop import VEHICLE_SENSOR, CoolingCase, DriveLoad
 from packtherm.service.errors import UserError
 from packtherm.service.offline.cooling_report import (
     CONTROLLERS,
@@ -134,7 +134,7 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"--out: cannot create {out} ({exc.strerror})") from None
     chiller = ChillerSpec(max_cooling_w=args.chiller_kw * 1000.0)
-    sensor = SensorSpec()
+    sensor = VEHICLE_SENSOR
     settings = _settings(args.set)
     setup = CoolingSetup(
         Tecm(cell, pack, args.passive_w_per_k), chiller, sensor, service_settings=settings
@@ -159,7 +159,11 @@ def run(args: argparse.Namespace) -> int:
     doc = {
         "schema": SCHEMA,
         "pack": str(pack),
-        "plant": {"cell": cell.name, "passive_w_per_k_per_cell": args.passive_w_per_k},
+        "plant": {
+            "cell": cell.name,
+            "passive_w_per_k_per_cell": args.passive_w_per_k,
+            "pack_thermal_mass_j_per_k": pack.cells * cell.thermal_mass_j_per_k,
+        },
         "chiller": dataclasses.asdict(chiller),
         "sensor": dataclasses.asdict(sensor),
         "start_c": args.start_c,

@@ -26,7 +26,8 @@ from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.model_file import load_model
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.cooling.chiller import ChillerSpec
-from packtherm.models.cooling.loop import Observation, SensorSpec
+from packtherm.models.cooling.loop import Observation
+from packtherm.models.estimation.replay import SensorSpec
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.errors import UserError
 from packtherm.service.onboard.config import ConfigError, ServiceConfig, load_config

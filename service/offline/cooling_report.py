@@ -20,13 +20,13 @@ from packtherm.models.cooling.loop import (
     Controller,
     CoolingCase,
     DriveLoad,
-    SensorSpec,
     Trace,
     run_closed_loop,
 )
 from packtherm.models.cooling.metrics import judge_starts, score
 from packtherm.models.cooling.oracle import oracle_schedule
 from packtherm.models.cooling.thermostat import Thermostat
+from packtherm.models.estimation.replay import SensorSpec
 from packtherm.models.numbers import json_number
 from packtherm.service.offline.cooling_precool import PrecoolController, precool_config
 
