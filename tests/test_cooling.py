@@ -140,3 +140,33 @@ def test_oracle_is_no_worse_than_the_thermostat_and_near_its_bound(plant_cell):
     assert k_oracle <= 1.1 * oracle.bound_kmin + 0.05
     starts = judge_starts(tecm, load, case, thermo, spec)
     assert starts and starts[0].came  # the thermostat starts only when the limit is at hand
+
+
+def test_the_estimator_told_the_coolers_heat_removal_follows_the_cooled_pack(plant_cell):
+    """Pipeline.tick(cooling_w=...) -> Estimator.step(cooling_w=...): with the chiller's
+    removal in its model the estimate follows the pack; left out, it lags by up to a step
+    of the 1 degC sensor (the plant's own cell, so the cooling is the only difference)."""
+    from packtherm.models.cooling.oracle import Schedule
+    from packtherm.models.estimation import Estimator, EstimatorConfig
+
+    tecm = Tecm(plant_cell, PACK, 0.1)
+    n = 900
+    t = np.arange(n, dtype=float)
+    current = np.where((t // 20) % 2 == 0, 250.0, 20.0)
+    load = DriveLoad(t, current, np.zeros(n), np.zeros(n), 0.7)
+    case = CoolingCase(ambient_c=40.0, start_c=33.0, limit_c=35.0)
+    trace = run_closed_loop(tecm, ChillerSpec(), load, case, Schedule(np.full(n, 6000.0)))
+    assert trace.temp_c[-1] < 29.0  # the chiller cooled the pack by more than 4 K
+    errors = {}
+    for told in (True, False):
+        est = Estimator(Tecm(plant_cell, PACK, 0.1), EstimatorConfig(sensor_step_k=1.0))
+        err = []
+        for k in range(1, n):
+            s = trace.states[k]
+            volts = PACK.series * tecm.voltage(s)
+            cooling = trace.delivered_w[k] if told else 0.0
+            r = est.step(1.0, current[k], abs(current[k]), volts, trace.reading_c[k],
+                         s.soc * 100.0, 40.0, cooling)  # fmt: skip
+            err.append(r.temp_c - trace.temp_c[k])
+        errors[told] = float(np.abs(err[-300:]).mean())
+    assert errors[True] < 0.02 and errors[False] > 0.2
