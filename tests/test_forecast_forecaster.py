@@ -162,3 +162,28 @@ def test_the_runtime_imports_without_torch():
         "assert sys.modules['torch'] is None\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_learned_factors_scale_a_heat_form_forecasts_heat_and_cooling(setup):
+    """`factors`: heat_gain multiplies the model's heat, cooling_scale the hA, in the
+    heat-average integration and in the closed loop alike; (1, 1) changes nothing."""
+    from packtherm.models.forecast import HeatFactors
+
+    cell, drive = setup
+    spec = NarxSpec(**HEAT_SPEC, thermal_mass_j_per_k=cell.thermal_mass_j_per_k)
+    fc = Forecaster(random_model(spec, seed=3), cell, drive.pack, drive.cooling_w_per_k)
+    n0 = 600
+    h = _history(drive, n0)
+    start, amb = drive.temp_c[n0], drive.raw[n0, I_AMBIENT]
+    oracle = drive.raw[n0 + 1 : n0 + 121]
+    for sc in ("heat-average", "oracle"):
+        plain = fc.forecast(h, start, sc, oracle=oracle).temps_c
+        same = fc.forecast(h, start, sc, oracle=oracle, factors=HeatFactors()).temps_c
+        np.testing.assert_array_equal(same, plain)
+    block = h.window(fc.history_needed())
+    heat = fc.narx_window_heat_w(fc.model, block[:, :7], block[:, 7], fc.settings.heat_window_s)
+    got = fc.forecast(h, start, "heat-average", factors=HeatFactors(1.3, 2.0)).temps_c
+    expect = integrate_heat(start, np.full(120, 1.3 * heat), np.full(120, amb),
+                            2.0 * drive.cooling_w_per_k, cell.thermal_mass_j_per_k)  # fmt: skip
+    np.testing.assert_allclose(got, expect, atol=1e-12)
+    assert HeatFactors.of(1.2, 1.1, float("nan")) == HeatFactors(pytest.approx(1.32), 1.0)

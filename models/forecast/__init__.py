@@ -10,7 +10,7 @@ and of the offline evaluation.
 """
 
 from .channels import CHANNELS, FEATURES, FeatureContext
-from .forecaster import Forecast, Forecaster, ForecastError
+from .forecaster import Forecast, Forecaster, ForecastError, HeatFactors
 from .history import InputHistory
 from .model_arrays import ModelFileError, model_from_arrays, model_to_arrays
 from .network import NarxModel, NarxSpec
@@ -24,6 +24,7 @@ __all__ = [
     "Forecast",
     "ForecastError",
     "Forecaster",
+    "HeatFactors",
     "InputHistory",
     "ModelFileError",
     "NarxModel",

@@ -53,8 +53,12 @@ def run_batch(
     ambient_past_c: NDArray[np.float64],
     ambient_future_c: NDArray[np.float64],
     cooling_w_per_k: float,
+    heat_gain: float = 1.0,
 ) -> NDArray[np.float64]:
     """B closed-loop forecasts; returns temperatures (B, H) in degC at n0+1 .. n0+H.
+
+    `heat_gain` multiplies the heat a heat-form model predicts before it warms the pack
+    (a cell whose heat differs from the one the model learned, `Forecaster`'s factors).
 
     x_ext (B, dmax + H, n_inputs): features at n0+1-dmax .. n0+H (dmax the longest input
     delay); temp_past_c, ambient_past_c (B, P): temperature and ambient at n0-P+1 .. n0
@@ -76,6 +80,7 @@ def run_batch(
     form, target = spec.form, spec.target
     if form == "heat":
         decay, k_per_w = thermal_factors(cooling_w_per_k, spec.thermal_mass_j_per_k)  # type: ignore[arg-type]
+        k_per_w *= heat_gain
     for k in range(h):
         z = z_exo[:, k] + fb[:, cols + k] @ w_fb.T
         y = np.maximum(z, 0.0) @ f.w2 + f.b2
@@ -97,14 +102,16 @@ def run_one(
     ambient_past_c: NDArray[np.float64],
     ambient_future_c: NDArray[np.float64],
     cooling_w_per_k: float,
+    heat_gain: float = 1.0,
 ) -> NDArray[np.float64]:
     """One forecast (the arguments of `run_batch` without the leading B axis) -> (H,)."""
     if len(model.spec.feedback_delays) == 1 and model.spec.feedback_delays[0] == 1:
         return _run_one_affine(
-            model, x_ext, temp_past_c, ambient_past_c, ambient_future_c, cooling_w_per_k
-        )
+            model, x_ext, temp_past_c, ambient_past_c, ambient_future_c, cooling_w_per_k,
+            heat_gain,
+        )  # fmt: skip
     batch = (x_ext[None], temp_past_c[None], ambient_past_c[None], ambient_future_c[None])
-    return run_batch(model, *batch, cooling_w_per_k)[0]
+    return run_batch(model, *batch, cooling_w_per_k, heat_gain)[0]
 
 
 def _run_one_affine(
@@ -114,6 +121,7 @@ def _run_one_affine(
     ambient_past_c: NDArray[np.float64],
     ambient_future_c: NDArray[np.float64],
     cooling_w_per_k: float,
+    heat_gain: float = 1.0,
 ) -> NDArray[np.float64]:
     """`run_one` for a single feedback delay of 1 s: active-unit iteration (module doc)."""
     spec = model.spec
@@ -131,6 +139,7 @@ def _run_one_affine(
     heat = spec.form == "heat"
     if heat:
         decay, k_per_w = thermal_factors(cooling_w_per_k, spec.thermal_mass_j_per_k)  # type: ignore[arg-type]
+        k_per_w *= heat_gain
         x0 = t_now
     else:
         x0 = t_now - s * float(ambient_past_c[-1])

@@ -30,7 +30,7 @@ from packtherm.models.units import KELVIN
 
 from .channels import I_CURRENT, I_SOC
 from .dataset import Drive
-from .forecaster import Forecaster
+from .forecaster import Forecaster, HeatFactors
 from .history import InputHistory
 
 
@@ -100,10 +100,12 @@ def evaluate_drive(
     every_s: int = 10,
     first_s: int = 60,
     progress: Callable[[int], None] | None = None,
+    factors: Callable[[int], HeatFactors] | None = None,
 ) -> DriveForecasts:
     """Replay `drive` and forecast from every origin with every forecaster and scenario.
 
-    Persistence and trend take no scenario (recorded as '-').
+    Persistence and trend take no scenario (recorded as '-'). `factors(n)`, if given, is
+    what an estimator had learned of the cell by tick n (`Forecaster.forecast`'s factors).
     """
     n = len(drive)
     origins = forecast_origins(n, horizon_s, every_s, first_s)
@@ -127,6 +129,7 @@ def evaluate_drive(
         j = nxt[0]
         oracle = raw[t + 1 : t + 1 + horizon_s]
         state = start.tecm_state(t)
+        learned = factors(t) if factors is not None else None
         for fc, sc in keys:
             f = fc.forecast(
                 history,
@@ -135,6 +138,7 @@ def evaluate_drive(
                 horizon_s,
                 oracle=oracle,
                 tecm_state=state,
+                factors=learned,
             )
             out.preds[(fc.name, sc)][j] = f.temps_c
             out.compute_s[(fc.name, sc)][j] = f.compute_s

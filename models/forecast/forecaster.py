@@ -37,6 +37,23 @@ from .thermal import integrate_heat
 BASELINES = ("tecm-forward", "persistence", "trend")
 
 
+@dataclass(frozen=True)
+class HeatFactors:
+    """What the estimator learned of this cell against the cell file, for a heat-form
+    forecast: `heat_gain` multiplies the model's heat (the estimator's heat factor times
+    its resistance factor: the irreversible heat, most of a loaded pack's, goes with the
+    resistance), `cooling_scale` the cooling hA."""
+
+    heat_gain: float = 1.0
+    cooling_scale: float = 1.0
+
+    @classmethod
+    def of(cls, r_scale: float, heat_scale: float, cooling_scale: float) -> HeatFactors:
+        """From an `Estimate`'s factors (NaN or not positive: 1)."""
+        ok = lambda v: v if v == v and v > 0 else 1.0  # noqa: E731
+        return cls(ok(r_scale) * ok(heat_scale), ok(cooling_scale))
+
+
 class ForecastError(ValueError):
     """A forecast cannot be made (no history yet, unknown scenario or model)."""
 
@@ -138,12 +155,14 @@ class Forecaster:
         style: StyleState | None = None,
         oracle: NDArray[np.float64] | None = None,
         tecm_state: TecmState | None = None,
+        factors: HeatFactors | None = None,
     ) -> Forecast:
         """Forecast the next `horizon_s` seconds from `temp_now_c` (degC) under `scenario`.
 
         `style` is the live style tracker's snapshot (aggressive scenario), `oracle` the
         true future raw block (H, len(CHANNELS)) for evaluation, `tecm_state` the TECM
-        state now (TECM-forward; `needs_tecm_state`).
+        state now (TECM-forward; `needs_tecm_state`), `factors` what the estimator learned
+        of the cell (a heat-form NARX only; the others ignore it).
         """
         t0 = time.perf_counter()
         if len(history) == 0:
@@ -167,7 +186,7 @@ class Forecaster:
             except ScenarioError as exc:
                 raise ForecastError(str(exc)) from None
             if isinstance(self.model, NarxModel):
-                out = self._narx(self.model, sc, raw, temps, temp_now_c)
+                out = self._narx(self.model, sc, raw, temps, temp_now_c, factors)
             else:
                 out = self._tecm_forward(sc, raw, temps, temp_now_c, tecm_state)
         k = int(out.argmax())
@@ -201,9 +220,13 @@ class Forecaster:
         raw: NDArray[np.float64],
         temps: NDArray[np.float64],
         temp_now_c: float,
+        factors: HeatFactors | None = None,
     ) -> NDArray[np.float64]:
         spec = model.spec
         h = sc.members.shape[1]
+        gain, cooling = 1.0, self.cooling_w_per_k
+        if factors is not None and spec.form == "heat":
+            gain, cooling = factors.heat_gain, cooling * factors.cooling_scale
         lag = max(spec.max_input_delay, spec.max_feedback_delay)
         if len(raw) < lag + 1:  # too little history: repeat the oldest tick
             pad = lag + 1 - len(raw)
@@ -216,8 +239,9 @@ class Forecaster:
                 temp_now_c,
                 np.full(h, heat),
                 np.full(h, amb_now),
-                self.cooling_w_per_k,
+                cooling,
                 spec.thermal_mass_j_per_k,  # type: ignore[arg-type]
+                heat_gain=gain,
             )
         dmax, p = spec.max_input_delay, spec.max_feedback_delay
         past = raw[len(raw) - dmax :]
@@ -225,9 +249,7 @@ class Forecaster:
         runs = []
         for member in sc.members:
             x_ext = feature_matrix(spec.inputs, np.concatenate([past, member]), self.ctx)
-            runs.append(
-                run_one(model, x_ext, t_past, a_past, member[:, I_AMBIENT], self.cooling_w_per_k)
-            )
+            runs.append(run_one(model, x_ext, t_past, a_past, member[:, I_AMBIENT], cooling, gain))
         return runs[0] if len(runs) == 1 else np.mean(runs, axis=0)
 
     def narx_window_heat_w(

@@ -56,9 +56,12 @@ def integrate_heat(
     cooling_w_per_k: float,
     thermal_mass_j_per_k: float,
     dt_s: float = 1.0,
+    heat_gain: float = 1.0,
 ) -> NDArray[np.float64]:
-    """Temperatures after each step of a heat-rate sequence (length of `heat_w`)."""
+    """Temperatures after each step of a heat-rate sequence (length of `heat_w`), the heat
+    multiplied by `heat_gain`."""
     decay, k = thermal_factors(cooling_w_per_k, thermal_mass_j_per_k, dt_s)
+    k *= heat_gain
     heat = np.asarray(heat_w, dtype=float)
     amb = np.asarray(ambient_c, dtype=float)
     if amb.shape != heat.shape:  # broadcast_to costs as much as the arithmetic; rarely needed
