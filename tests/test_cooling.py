@@ -170,3 +170,19 @@ def test_the_estimator_told_the_coolers_heat_removal_follows_the_cooled_pack(pla
             err.append(r.temp_c - trace.temp_c[k])
         errors[told] = float(np.abs(err[-300:]).mean())
     assert errors[True] < 0.02 and errors[False] > 0.2
+
+
+def test_a_start_with_no_crossing_coming_is_a_false_start_and_its_energy_counted(plant_cell):
+    from packtherm.models.cooling.oracle import Schedule
+
+    tecm = Tecm(plant_cell, PACK, 0.1)
+    spec = ChillerSpec()
+    load = _hot_load()
+    case = CoolingCase(ambient_c=25.0, start_c=25.0, limit_c=35.0)  # far below the limit
+    commands = np.zeros(len(load.time_s))
+    commands[100:220] = 3000.0  # two minutes of cooling at 100 s
+    trace = run_closed_loop(tecm, spec, load, case, Schedule(commands))
+    (start,) = judge_starts(tecm, load, case, trace, spec, forecast_leads_s={100: 80.0})
+    assert start.time_s == 100.0 and not start.came and start.true_lead_s is None
+    assert start.forecast_lead_s == 80.0
+    assert start.energy_kwh == pytest.approx(3000.0 / spec.cop * 120.0 / 3.6e6, rel=1e-9)

@@ -25,6 +25,7 @@ from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.cooling.chiller import ChillerSpec
 from packtherm.models.cooling.loop import VEHICLE_SENSOR, CoolingCase, DriveLoad
 from packtherm.service.errors import UserError
+from packtherm.service.offline.cooling_precool import precool_config
 from packtherm.service.offline.cooling_report import (
     CONTROLLERS,
     CoolingSetup,
@@ -136,6 +137,8 @@ def run(args: argparse.Namespace) -> int:
     chiller = ChillerSpec(max_cooling_w=args.chiller_kw * 1000.0)
     sensor = VEHICLE_SENSOR
     settings = _settings(args.set)
+    if "precool" in names:  # a setting the service refuses: said before any drive runs
+        precool_config(pack, args.passive_w_per_k, args.limit_c, chiller, sensor, settings)
     setup = CoolingSetup(
         Tecm(cell, pack, args.passive_w_per_k), chiller, sensor, service_settings=settings
     )
