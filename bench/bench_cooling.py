@@ -35,10 +35,12 @@ ROOT = Path(__file__).resolve().parents[1]
 VEHICLE = ROOT / "deploy/vehicles/city-bus-160s5p.yaml"
 # (ambient degC, seed, charge C-rate)
 DRIVES = [(35, 11, 2), (35, 12, 3), (40, 13, 2), (40, 14, 3), (45, 15, 2), (45, 16, 3)]
-# (chiller cooling kW, the service's settings for precool): its defaults at the top and the
-# bottom of the 5-10 kW range, and at 5 kW with a 0.5 K reserve (the advice's limit 34.5)
-CASES: list[tuple[float, dict[str, Any]]] = [
-    (8.0, {}), (5.0, {}), (5.0, {"precool.limit_c": 34.5}),
+# (chiller cooling kW, the service's settings for precool, the sensor's lag s and noise K):
+# its defaults at the top and the bottom of the 5-10 kW range, at 5 kW with a 0.5 K reserve
+# (the advice's limit 34.5), and at 8 kW with the estimator bench's realistic sensor
+CASES: list[tuple[float, dict[str, Any], float, float]] = [
+    (8.0, {}, 0.0, 0.02), (5.0, {}, 0.0, 0.02), (5.0, {"precool.limit_c": 34.5}, 0.0, 0.02),
+    (8.0, {}, 20.0, 0.1),
 ]  # fmt: skip
 TARGETS = {"vs_thermostat_kmin": (0.5, 0.05), "vs_thermostat_energy": 1.1,
            "vs_oracle_kmin": (1.25, 0.1)}  # fmt: skip
@@ -88,15 +90,19 @@ def judge(c: dict[str, dict[str, Any]], credit_kwh: float | None = None) -> dict
 
 
 def run_case(
-    drives: list[Path], chiller_kw: float, settings: dict[str, Any], work: Path
-) -> dict[str, Any]:
+    drives: list[Path], chiller_kw: float, settings: dict[str, Any], lag_s: float,
+    noise_k: float, work: Path,
+) -> dict[str, Any]:  # fmt: skip
     from packtherm.service.cli import main
 
     label = f"chiller-{chiller_kw:g}kw" + "".join(f"-{k}={v}" for k, v in settings.items())
+    if lag_s or noise_k != 0.02:
+        label += f"-sensor-lag{lag_s:g}s-noise{noise_k:g}k"
     out = work / label
     sets = [a for k, v in settings.items() for a in ("--set", f"{k}={v}")]
     argv = ["cooling-sim", *map(str, drives), "--pack", "160S5P", "--start-c", "30",
-            "--limit-c", "35", "--chiller-kw", str(chiller_kw), *sets, "--out", str(out)]  # fmt: skip
+            "--limit-c", "35", "--chiller-kw", str(chiller_kw), *sets, "--sensor-lag-s",
+            str(lag_s), "--sensor-noise-k", str(noise_k), "--out", str(out)]  # fmt: skip
     if main(argv) != 0:
         raise SystemExit("cooling-sim failed")
     doc = json.loads((out / "cooling.json").read_text())
@@ -174,8 +180,8 @@ def main() -> None:
     drives = make_drives()
     cases = []
     work = drive_dir().parent / "cooling-runs"  # cooling.json and the plots, per chiller size
-    for kw, settings in CASES:
-        case = run_case(drives, kw, settings, work)
+    for kw, settings, lag_s, noise_k in CASES:
+        case = run_case(drives, kw, settings, lag_s, noise_k, work)
         print(table(case), flush=True)
         cases.append(case)
     doc = {"schema": "packtherm.bench-cooling/1", "targets": TARGETS, "cases": cases}

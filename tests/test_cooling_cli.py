@@ -53,6 +53,7 @@ def test_cooling_json_follows_its_schema_and_the_plot_is_written(tmp_path, capsy
         (["--chiller-kw", "0"], "--chiller-kw must be within 1..100 kW"),
         (["--plant-cell", "/no/cell.yaml"], "no such file: /no/cell.yaml"),
         (["--set", "sigma_margin"], "--set must look like section.key=value"),
+        (["--sensor-lag-s", "-1"], "--sensor-lag-s must be within 0..600"),
         (["--set", "precool.sigma_margin=-1"], "precool.sigma_margin"),
     ],
 )

@@ -59,6 +59,12 @@ def configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--plant-cell", help=f"the plant's cell file (default: bundled {PLANT_CELL})")
     p.add_argument("--passive-w-per-k", type=float, default=PASSIVE_W_PER_K,
                    help=f"passive hA per cell to ambient, W/K (default {PASSIVE_W_PER_K:g})")  # fmt: skip
+    p.add_argument("--sensor-lag-s", type=float, default=VEHICLE_SENSOR.lag_s,
+                   help="the CAN temperature sensor's first-order lag behind the cells, s "
+                   f"(default {VEHICLE_SENSOR.lag_s:g}; 1 degC steps, "
+                   f"{VEHICLE_SENSOR.noise_k:g} K noise)")  # fmt: skip
+    p.add_argument("--sensor-noise-k", type=float, default=VEHICLE_SENSOR.noise_k,
+                   help=f"its noise before the quantisation, K (default {VEHICLE_SENSOR.noise_k:g})")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a setting of the service's configuration for precool, dotted as in "
                    "its file (e.g. precool.sigma_margin=3, forecast.advice_scenario=aggressive); "
@@ -88,6 +94,10 @@ def _check(args: argparse.Namespace) -> tuple[PackLayout, tuple[str, ...]]:
         raise UserError(
             f"--passive-w-per-k must be within 0..100 W/K, got {args.passive_w_per_k:g}"
         )
+    for flag, top in (("sensor_lag_s", 600.0), ("sensor_noise_k", 5.0)):
+        v = getattr(args, flag)
+        if not (math.isfinite(v) and 0.0 <= v <= top):
+            raise UserError(f"--{flag.replace('_', '-')} must be within 0..{top:g}, got {v:g}")
     for path in [*args.drives, args.plant_cell]:
         if path is not None and not Path(path).is_file():
             raise UserError(f"no such file: {path}")
@@ -135,7 +145,9 @@ def run(args: argparse.Namespace) -> int:
     except OSError as exc:
         raise UserError(f"--out: cannot create {out} ({exc.strerror})") from None
     chiller = ChillerSpec(max_cooling_w=args.chiller_kw * 1000.0)
-    sensor = VEHICLE_SENSOR
+    sensor = dataclasses.replace(
+        VEHICLE_SENSOR, lag_s=args.sensor_lag_s, noise_k=args.sensor_noise_k
+    )
     settings = _settings(args.set)
     if "precool" in names:  # a setting the service refuses: said before any drive runs
         precool_config(pack, args.passive_w_per_k, args.limit_c, chiller, sensor, settings)
