@@ -127,8 +127,6 @@ def assess(
     above = (t >= limit_c).nonzero()[0]
     crossing = int(above[0]) + 1 if above.size else None
     ceiling = limit_c if start_c is None or not start_c > limit_c else float(start_c)
-    if not len(t):
-        return float("nan"), 0, None, 0.0
     excess_j = pack_thermal_mass_j_per_k * np.maximum(t - ceiling, 0.0)
     if cooler_tau_s > 0.0:
         lagged, effective = _lag_seconds(len(t), float(cooler_tau_s))

@@ -121,7 +121,8 @@ class Pipeline:
         `cooling_w` is the heat an active cooler (the chiller) took out of the pack over the
         tick (W): the estimator's model removes it, so its temperature and learned factors
         stay right. The forecasts leave it out: they say what the pack does if the cooler
-        stops, which is what the advisor sizes its cooling power against.
+        stops, which is what the advisor sizes its cooling power against (crediting
+        what the cooler's coolant still delivers, `PrecoolSettings.cooler_tau_s`).
         """
         t0 = time.perf_counter()
         self._tick += 1
