@@ -76,3 +76,45 @@ def test_a_drive_log_without_current_is_one_line_exit_2(tmp_path, capsys):
     assert main(["cooling-sim", str(bad), "--out", str(tmp_path / "o")]) == 2
     err = capsys.readouterr().err.strip()
     assert "\n" not in err and "bad.csv" in err
+
+
+def test_precool_runs_the_services_pipeline_told_the_chillers_cooling(monkeypatch):
+    """The precool controller ticks `Pipeline` itself, passes it the coolant's removal of
+    the last tick, and commands what the advice asks."""
+    import numpy as np
+
+    from packtherm.deploy import PLANT_CELL
+    from packtherm.drivers.cell_file import load_cell_parameters
+    from packtherm.models.cell.tecm import PackLayout, Tecm
+    from packtherm.models.cooling.chiller import ChillerSpec
+    from packtherm.models.cooling.loop import (
+        VEHICLE_SENSOR,
+        CoolingCase,
+        DriveLoad,
+        run_closed_loop,
+    )
+    from packtherm.service.offline.cooling_precool import PrecoolController, precool_config
+    from packtherm.service.onboard.pipeline import Pipeline
+
+    seen: list[tuple[float, float]] = []
+    real_tick = Pipeline.tick
+
+    def spy(self, sample, dt_s=1.0, forecast=True, cooling_w=0.0):
+        result = real_tick(self, sample, dt_s, forecast, cooling_w)
+        asked = result.advice.cooling_power_w if result.advice is not None else 0.0
+        seen.append((cooling_w, asked))
+        return result
+
+    monkeypatch.setattr(Pipeline, "tick", spy)
+    pack, spec = PackLayout(160, 5), ChillerSpec()
+    tecm = Tecm(load_cell_parameters(bundled(PLANT_CELL)), pack, 0.1)
+    n = 300
+    t = np.arange(n, dtype=float)
+    load = DriveLoad(t, np.full(n, 300.0), np.zeros(n), np.zeros(n), 0.8)
+    ctrl = PrecoolController(precool_config(pack, 0.1, 35.0, spec, VEHICLE_SENSOR))
+    trace = run_closed_loop(tecm, spec, load, CoolingCase(40.0, 34.0, 35.0), ctrl)
+    assert len(seen) == n - 1
+    told = np.array([c for c, _ in seen])
+    np.testing.assert_array_equal(told, trace.delivered_w[:-1])  # the last tick's removal
+    np.testing.assert_array_equal([a for _, a in seen], trace.command_w[1:])
+    assert trace.delivered_w.max() > 1000.0  # it did cool
