@@ -32,6 +32,10 @@ from pathlib import Path
 from typing import Any
 
 ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "tools"))
+
+from results_sections.cooling import markdown  # noqa: E402  (docs/cooling.md's tables)
+
 VEHICLE = ROOT / "deploy/vehicles/city-bus-160s5p.yaml"
 # (ambient degC, seed, charge C-rate)
 DRIVES = [(35, 11, 2), (35, 12, 3), (40, 13, 2), (40, 14, 3), (45, 15, 2), (45, 16, 3)]
@@ -171,43 +175,6 @@ def table(case: dict[str, Any]) -> str:
         f"{case['precool_lead_times_s']} s (true {case['precool_true_lead_times_s']} s)"
     )
     return "\n".join(lines)
-
-
-def markdown(doc: dict[str, Any]) -> str:
-    """docs/cooling.md's tables from the bench's JSON."""
-    names = ("thermostat", "precool", "oracle")
-    marks = ("kmin_vs_thermostat_met", "energy_vs_thermostat_met", "kmin_vs_oracle_met")
-    out = []
-    for c in doc["cases"]:
-        sensor = c["settings"]["sensor"]
-        how = ", ".join(f"`{k}: {v}`" for k, v in c["service_settings"].items()) or "defaults"
-        out.append(
-            f"**{c['chiller_kw']:g} kW chiller, precool on the service's {how}, sensor "
-            f"{sensor['step_k']:g} K steps, {sensor['lag_s']:g} s lag, {sensor['noise_k']:g} K "
-            f"noise** ({c['drives_meeting_all']} of {len(c['drives'])} drives meet all three):\n"
-        )
-        out.append("| drive | K min thermostat / precool / oracle | kWh thermostat / precool / "
-                   "oracle | energy ratio (end-adjusted) | end degC th / pre / orc | met: K min "
-                   "vs th, energy, K min vs oracle |\n|---|---|---|---|---|---|")  # fmt: skip
-        for r in [*c["drives"], {"drive": "pooled", **c["pooled"]}]:
-            cc = r["controllers"]
-            k = " / ".join(f"{cc[n]['kelvin_minutes_above_limit']:.3f}" for n in names)
-            e = " / ".join(f"{cc[n]['chiller_energy_kwh']:.3f}" for n in names)
-            end = (
-                " / ".join(f"{cc[n]['end_c']:.2f}" for n in names)
-                if "end_c" in cc[names[0]]
-                else ""
-            )
-            met = ", ".join("yes" if r[m] else "**no**" for m in marks)
-            ratio = f"{r['energy_ratio_vs_thermostat']} ({r['energy_ratio_end_adjusted']})"
-            out.append(f"| {r['drive']} | {k} | {e} | {ratio} | {end} | {met} |")
-        out.append(
-            f"\nPrecool starts {c['precool_starts']}, false starts {c['precool_false_starts']} "
-            f"({c['precool_false_start_energy_kwh']} kWh); the lead time the forecast gave "
-            f"{c['precool_lead_times_s']} s, the crossing without the cooling "
-            f"{c['precool_true_lead_times_s']} s after the start.\n"
-        )
-    return "\n".join(out)
 
 
 def main() -> None:

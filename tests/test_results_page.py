@@ -110,3 +110,12 @@ def test_a_json_of_another_format_stops_with_one_line(tmp_path):
     (results / "tecm.json").write_text(json.dumps({"profile": "1 h"}))
     with pytest.raises(SystemExit, match=r"^bench/results/tecm\.json: not what"):
         page.render_page(results)
+
+
+def test_the_cooling_page_quotes_its_bench():
+    """docs/cooling.md's tables are the bench's JSON as the results section renders it."""
+    from results_sections.cooling import markdown
+
+    doc = json.loads((RESULTS / "cooling.json").read_text())
+    page_text = (ROOT / "docs" / "cooling.md").read_text()
+    assert markdown(doc).strip() in page_text

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TypeVar
 
-from results_sections import accuracy, estimator, forecast, service, speed
+from results_sections import accuracy, cooling, estimator, forecast, service, speed
 from results_sections.fmt import Json, Row, blocks, table
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -54,6 +54,7 @@ SECTIONS = (
     Section("Kalman estimator", "estimator.json", estimator.markdown, estimator.headline),
     Section("Kalman estimator on the tune drives", "estimator-tune.json", estimator.markdown),
     Section("Forecast", "forecast.json", forecast.forecast, forecast.headline),
+    Section("Closed-loop pre-cooling", "cooling.json", cooling.markdown, cooling.headline),
     Section("Service", "service.json", service.service, service.service_headline),
     Section("CAN decoding", "decode.json", service.decode, service.decode_headline),
     Section("CAN decoding on SocketCAN", "decode_socketcan.json", service.socketcan),
