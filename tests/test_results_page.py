@@ -114,6 +114,7 @@ def test_a_json_of_another_format_stops_with_one_line(tmp_path):
 
 def test_the_cooling_page_quotes_its_bench():
     """docs/cooling.md's tables are the bench's JSON as the results section renders it."""
+    sys.path.insert(0, str(TOOLS))
     from results_sections.cooling import markdown
 
     doc = json.loads((RESULTS / "cooling.json").read_text())
