@@ -27,7 +27,8 @@ import packtherm.models, packtherm.drivers, packtherm.service, packtherm.deploy
 repo = Path(sys.argv[1])
 # modules of an optional extra: without it they must fail on exactly that import
 OPTIONAL = {"packtherm.models.forecast.train_lm": "torch",
-            "packtherm.models.forecast.torch_narx": "torch"}
+            "packtherm.models.forecast.torch_narx": "torch",
+            "packtherm.service.dashboard.server": "aiohttp"}
 names = []
 for pkg in (packtherm.models, packtherm.drivers, packtherm.service):
     for info in pkgutil.walk_packages(pkg.__path__, pkg.__name__ + "."):
