@@ -6,15 +6,29 @@ wall clock as a bus would, buried in unrelated traffic up to `fps` frames a seco
 The unrelated frames carry identifiers the service's DBC does not map (the service's
 `can_filters` must drop them before decoding); the sender counts what it sent of each,
 and its own CPU time, so a run can say how much of the process the service used.
+
+`saturate` runs a live service (a `Runner` on the virtual bus, in a thread) through such a
+bus, the same way for the short test and the ten-minute bench. `fan_out` is the other
+load: a replay publishing to ten subscribers and a late joiner on loopback (the test, and
+bench/bench_subscribers.py with the tick times kept).
 """
 
 from __future__ import annotations
 
+import os
 import random
 import threading
 import time
+from dataclasses import dataclass
+from pathlib import Path
 
 import can
+
+from packtherm.drivers.zenoh_publisher import ZenohPublisher
+from packtherm.drivers.zenoh_session import QUICK_RECONNECT, ZenohSettings
+from packtherm.drivers.zenoh_subscriber import ZenohSubscriber
+from packtherm.service.onboard.config import ServiceConfig
+from packtherm.service.onboard.runner import PayloadSink, Runner, RunStats
 
 BATCH_S = 0.01  # frames are sent in batches, every 10 ms
 
@@ -66,3 +80,87 @@ class SaturatedSender(threading.Thread):
                 time.sleep(BATCH_S)
             self.cpu_s = time.thread_time() - cpu0
             self.wall_s = time.monotonic() - t0
+
+
+@dataclass
+class Saturated:
+    """What a saturated run saw: the sender, the service's CAN counters and ticks."""
+
+    sender: SaturatedSender
+    counters: dict
+    ticks: int
+    wall_s: float  # from the sender's start to the service's stop
+    cpu_s: float  # the process's CPU time over that span, less the sender's own
+
+    @property
+    def cpu_share(self) -> float:
+        """The service's share of one core while the bus was saturated."""
+        return self.cpu_s / self.wall_s
+
+
+def saturate(config: ServiceConfig, sink: PayloadSink, log: Path, fps: float,
+             seconds: float) -> Saturated:  # fmt: skip
+    """A live service on `config`'s virtual bus while `log`'s frames and filler to `fps`
+    are sent for `seconds`; stopped once the last frames are read and ticked."""
+    runner = Runner(config, sink, save_state=False)
+    mapped = {f["can_id"] for f in runner.decoder.can_filters()}
+    channel = config.can.channel or "vcan0"
+    sender = SaturatedSender(channel, list(can.LogReader(str(log))), mapped, fps, seconds)
+    thread = threading.Thread(target=runner.run)
+    thread.start()
+    time.sleep(0.5)  # the bus is open
+    t0, cpu0 = time.monotonic(), sum(os.times()[:2])
+    sender.start()
+    sender.join(timeout=seconds + 30)
+    time.sleep(1.5)  # the last frames are read and ticked
+    runner.stop()
+    thread.join(timeout=10)
+    wall, cpu = time.monotonic() - t0, sum(os.times()[:2]) - cpu0
+    return Saturated(sender, runner.decoder.counters(), runner.stats.ticks, wall,
+                     cpu - sender.cpu_s)  # fmt: skip
+
+
+@dataclass
+class FannedOut:
+    """What a replay published and what each subscriber (the late joiner last) got."""
+
+    published: list[int]  # the ticks with forecasts
+    got: list[list[int]]  # the forecast ticks each subscriber received, as received
+    missed: int  # all subscribers' miss detection, summed
+    stats: RunStats
+
+
+def fan_out(config: ServiceConfig, log: Path, speed: float, subscribers: int = 10,
+            late_tick: int = 30, keep_tick_times: bool = False) -> FannedOut:  # fmt: skip
+    """`log` replayed at `speed` into a Zenoh peer listening on `config.zenoh.listen[0]`,
+    `subscribers` connected before the first tick and one more at tick `late_tick`."""
+    settings = ZenohSettings(connect=config.zenoh.listen[:1],
+                             default_listen=("tcp/127.0.0.1:0",), extra=QUICK_RECONNECT)  # fmt: skip
+    with ZenohPublisher(config.zenoh, config.vehicle_id) as publisher:
+        early = [ZenohSubscriber(settings, kinds="forecast").open() for _ in range(subscribers)]
+        late: list[ZenohSubscriber] = []
+        try:
+            time.sleep(1.0)  # each is connected and has declared its interest
+            published: list[int] = []
+
+            def on_tick(result) -> None:
+                if result.forecasts:
+                    published.append(result.tick)
+                if result.tick == late_tick:
+                    late.append(ZenohSubscriber(settings, kinds="forecast").open())
+
+            runner = Runner(config, publisher, log_path=log, speed=speed, save_state=False,
+                            on_tick=on_tick, keep_tick_times=keep_tick_times)  # fmt: skip
+            runner.run()
+            time.sleep(1.5)  # what is on its way
+            got = []
+            for sub in [*early, *late]:
+                ticks = []
+                while not sub.queue.empty():
+                    ticks.append(sub.queue.get().payload["tick"])
+                got.append(ticks)
+            missed = sum(sub.missed for sub in [*early, *late])
+        finally:
+            for sub in [*early, *late]:
+                sub.close()
+    return FannedOut(published, got, missed, runner.stats)

@@ -6,11 +6,15 @@ wrong data lengths, extreme payloads, CAN FD, remote and error frames, extended 
 out-of-range identifiers, timestamps that are garbage (NaN, infinite, 1e300, negative) or
 go back (a step of seconds to days, for a few lines or for good). Fuzzed frames are the
 same as `can.Message` objects, the way a driver could hand them over.
+
+`run_fuzzed_log` and `run_fuzzed_frames` put one seed of each through the whole service
+(a `Runner`, every payload checked by a `CheckingSink`), for the tests and the bench alike.
 """
 
 from __future__ import annotations
 
 import gzip
+import json
 import math
 import random
 import re
@@ -18,6 +22,10 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import can
+from service_helpers import check_payload
+
+from packtherm.service.onboard.config import load_config
+from packtherm.service.onboard.runner import Runner
 
 MAPPED_IDS = (0x0C0, 0x1A0, 0x3A0, 0x3A1, 0x3A2, 0x3B0)  # the bundled DBC's, and neighbours
 
@@ -177,3 +185,48 @@ class FrameSource:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
+
+
+class CheckingSink:
+    """Every payload as strict JSON (no NaN), a sample of each kind against its schema."""
+
+    def __init__(self) -> None:
+        self.count: dict[str, int] = {}
+        self.last: dict[str, dict] = {}
+
+    def put(self, kind: str, payload: dict) -> bool:
+        json.dumps(payload, allow_nan=False)
+        n = self.count[kind] = self.count.get(kind, 0) + 1
+        if n % 97 == 1:
+            check_payload(kind, payload)
+        self.last[kind] = payload
+        return True
+
+
+def accounted(can_health: dict) -> bool:
+    """Frames seen = frames used + frames rejected by reason."""
+    return can_health["frames_seen"] == can_health["frames_used"] + sum(
+        can_health["rejected"].values()
+    )
+
+
+def run_fuzzed_log(seed: int, lines: list[str], log: Path, rate: float = 0.2) -> dict:
+    """`lines` fuzzed (seed `seed`) into `log` and replayed unpaced through the service:
+    what the log held (`made`), the last health, the payload counts."""
+    made = write_fuzzed_log(random.Random(seed), lines, log, rate)
+    sink = CheckingSink()
+    runner = Runner(load_config(env={}), sink, log_path=log, speed=0, save_state=False)
+    runner.run()
+    health = runner.health()
+    check_payload("health", {**sink.last["health"], **health})
+    return {"made": made, "health": health, "count": sink.count}
+
+
+def run_fuzzed_frames(seed: int, frames: list[can.Message], rate: float = 0.2) -> dict:
+    """`frames` fuzzed (seed `seed`) and handed to the service as a driver would: how many
+    were given, the last health, the payload counts."""
+    source = FrameSource(fuzzed_frames(random.Random(seed), frames, rate))
+    sink = CheckingSink()
+    runner = Runner(load_config(env={}), sink, frame_source=source, save_state=False)
+    runner.run()
+    return {"given": source.given, "health": runner.health(), "count": sink.count}

@@ -240,3 +240,31 @@ def analyse(s: Supervised, reference: list[dict]) -> dict:
         "exit_codes": [life.returncode for life in s.lives],
         "wall_s": s.wall_s,
     }
+
+
+def problems(got: dict, kills: int) -> list[str]:
+    """What `analyse`'s figures of a run with `kills` kills break of the contract (empty when
+    none): every life killed but the last, which reached the log's end with exit 0; each
+    restart resumed the last tick's state (or the one before: SOC and temperature within
+    one tick's change), never a fresh start; no duplicate forecast stamp; one hole a kill,
+    each within its downtime."""
+    found = []
+    if got["exit_codes"] != [-9] * kills + [0]:
+        found.append(f"exit codes {got['exit_codes']}")
+    for r in got["resumes"]:
+        if not r["resumed"]:
+            found.append(f"not resumed: {r}")
+        elif r["saved_tick"] < r["last_tick"] - 1:
+            found.append(f"resumed an older state: {r}")
+        elif r["temp_lost_k"] > got["max_tick_temp_change_k"]:
+            found.append(f"temperature off by more than a tick's change: {r}")
+        elif r["soc_lost_pct"] > got["max_tick_soc_change_pct"]:
+            found.append(f"SOC off by more than a tick's change: {r}")
+        elif "first_estimate_c" in r and r["first_estimate_c"] is None:
+            # (the first sample of a restart can race the subscriber: then it is not there)
+            found.append(f"a fresh start: {r}")
+    if got["duplicate_forecast_stamps"]:
+        found.append(f"{got['duplicate_forecast_stamps']} duplicate forecast stamps")
+    if got["holes"] != kills or got["holes_outside_downtime"]:
+        found.append(f"{got['holes']} holes, outside the downtime: {got['holes_outside_downtime']}")
+    return found

@@ -7,7 +7,7 @@ ticks, and the forecasts have neither duplicate timestamps nor holes beyond the 
 from __future__ import annotations
 
 import pytest
-from kill_harness import analyse, read_log_lines, reference_estimates, supervise
+from kill_harness import analyse, problems, read_log_lines, reference_estimates, supervise
 from service_helpers import BUNDLED_LOG
 
 pytestmark = pytest.mark.slow
@@ -19,14 +19,5 @@ def test_kill_9_at_random_moments_under_a_supervisor(tmp_path):
     lines = read_log_lines(BUNDLED_LOG, 300.0, 450.0)  # 15 s at 10x
     result = supervise(lines, tmp_path, kills=KILLS, speed=10.0, seed=28, alive_s=(0.3, 1.5))
     got = analyse(result, reference_estimates(lines, tmp_path))
-    assert got["exit_codes"] == [-9] * KILLS + [0]
-    for r in got["resumes"]:  # the state always loads, and is the last tick's
-        assert r["resumed"], r
-        assert r["saved_tick"] >= r["last_tick"] - 1, r
-        assert r["temp_lost_k"] <= got["max_tick_temp_change_k"], r
-        assert r["soc_lost_pct"] <= got["max_tick_soc_change_pct"], r
-        if "first_estimate_c" in r:  # (the first sample of a restart can race the subscriber)
-            assert r["first_estimate_c"] is not None, r  # no fresh start
-    assert got["duplicate_forecast_stamps"] == 0
-    assert got["holes"] == KILLS and got["holes_outside_downtime"] == []
+    assert problems(got, KILLS) == []
     assert got["forecasts"] >= 50
