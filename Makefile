@@ -9,7 +9,7 @@ EXTRAS := dev,reference,train,mf4,dashboard,kuksa
 FAST := not physics and not vm and not slow
 
 .PHONY: demo tour test test-fast test-latest typecheck lock bench vm-deps wheel-check \
-	training-data forecast-model clean
+	training-data forecast-model clean reliability soak bus-load fuzz kills subscribers
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -60,8 +60,38 @@ test: $(VENV)/.installed-test
 test-fast: $(VENV)/.installed-test
 	$(PY) -m pytest -q -m "$(FAST)"
 
+# the cost and accuracy benches (minutes); the reliability ones below take longer
+RELIABILITY_BENCHES := bench/bench_soak.py bench/bench_bus_load.py bench/bench_fuzz.py \
+	bench/bench_faults.py bench/bench_subscribers.py
 bench: $(VENV)/.installed-test
-	for b in bench/bench_*.py; do $(PY) $$b || exit 1; done
+	for b in $(filter-out $(RELIABILITY_BENCHES),$(wildcard bench/bench_*.py)); do \
+		$(PY) $$b || exit 1; done
+
+# The long forms of issue 28's scenarios (their short forms are in `make test`), one after
+# the other, each writing bench/results/<name>.json and printing its table; RELIABILITY.md
+# quotes them. `make soak SOAK_HOURS=6` for a shorter day (the day is cached in
+# ~/.cache/packtherm/soak: building 24 h takes ~3 min).
+SOAK_HOURS ?= 24
+reliability: soak bus-load fuzz kills subscribers
+
+soak: $(VENV)/.installed-test
+	$(PY) bench/bench_soak.py --hours $(SOAK_HOURS)
+
+# a saturated virtual bus, ~4,000 frames/s for 10 minutes
+bus-load: $(VENV)/.installed-test
+	$(PY) bench/bench_bus_load.py
+
+# fuzzed CAN logs and frames through the service for 10 minutes
+fuzz: $(VENV)/.installed-test
+	$(PY) bench/bench_fuzz.py
+
+# kill -9 at 20 random moments under a supervisor loop
+kills: $(VENV)/.installed-test
+	$(PY) bench/bench_faults.py
+
+# ten subscribers and a late joiner; tick p50/p99
+subscribers: $(VENV)/.installed-test
+	$(PY) bench/bench_subscribers.py
 
 # The reference-drive set (physics-cell drives; train/val/test splits) the estimator and
 # forecaster benchmarks and the shipped model use; ~25 min on 2 cores, cached by PyBaMM.

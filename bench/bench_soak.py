@@ -22,6 +22,7 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -29,6 +30,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from bench_service import as_deployed  # noqa: E402
+from report import report  # noqa: E402
 from service_helpers import Lines, free_port  # noqa: E402
 from soak_day import COOLING_W_PER_K, day_log  # noqa: E402
 
@@ -110,14 +112,12 @@ def figures(run: dict, day: dict) -> dict:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--hours", type=float, default=24.0)
-    ap.add_argument("--cache", type=Path, default=ROOT / "out" / "soak")
+    ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "packtherm" / "soak")
     ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "soak.json")
     args = ap.parse_args()
     t = time.monotonic()
     log, day = day_log(args.cache, args.hours)
     made_s = time.monotonic() - t
-    import tempfile
-
     with tempfile.TemporaryDirectory() as tmp:
         run = soak(log, Path(tmp))
     if run["exit"] != 0 or not run["health"]:
@@ -126,6 +126,7 @@ def main() -> int:
     fig = figures(run, day)
     fig["frames_accounted_all"] = fig["frames_seen"] == day["frames"]
     results = {
+        "hours_asked": args.hours,
         "day": {**day, "made_s": made_s},
         "run": {k: run[k] for k in ("exit", "wall_s", "cpu_s", "peak_rss_mb", "stderr")},
         "figures": fig,
@@ -137,12 +138,10 @@ def main() -> int:
             "exit": run["exit"] == 0,
             "frames_accounted": fig["frames_accounted"] and fig["frames_accounted_all"],
         },
-        "machine": {"cpus": os.cpu_count(), "load_1min": os.getloadavg()[0]},
     }
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
     rows = [
-        ("simulated", f"{fig['simulated_h']:.1f} h", f"{fig['ticks']:,} ticks, {day['frames']:,} frames"),
+        ("simulated", f"{fig['simulated_h']:.1f} h",
+         f"{fig['ticks']:,} ticks, {day['frames']:,} frames (a day of {args.hours:g} h asked)"),
         ("wall time, unpaced", f"{run['wall_s']:.0f} s", f"{fig['sim_s_per_s']:,.0f} simulated s per s"),
         ("tick schedule drift", f"{fig['drift']}", f"of {fig['health_payloads']} health payloads checked"),
         ("ticks not published", f"{fig['unpublished_ticks']}", "estimates = ticks at every health payload"),
@@ -152,11 +151,7 @@ def main() -> int:
         ("frames seen", f"{fig['frames_seen']:,}", "= used + rejected" if fig["frames_accounted"] else "NOT accounted"),
         ("CPU", f"{run['cpu_s']:.0f} s", f"{100 * fig['cpu_share']:.0f} % of a core while unpaced"),
     ]  # fmt: skip
-    width = max(len(r[0]) for r in rows)
-    for name, value, note in rows:
-        print(f"{name:<{width}}  {value:>22}  {note}")
-    print(f"wrote {args.out}")
-    return 0 if all(results["pass"].values()) else 1
+    return report(results, rows, args.out)
 
 
 if __name__ == "__main__":
