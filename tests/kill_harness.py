@@ -115,6 +115,7 @@ def supervise(
     t0 = time.monotonic()
     player.start()
     lives: list[Life] = []
+    proc: subprocess.Popen | None = None
     try:
         while True:
             if lives and not player.is_alive():
@@ -139,6 +140,9 @@ def supervise(
         player.join(timeout=600)
         heard.quiet(1.5, 20.0)
     finally:
+        if proc is not None and proc.poll() is None:  # a check failed with a life running
+            proc.kill()
+            proc.wait(timeout=20)
         sub.terminate()
         sub.wait(timeout=20)
     records = [json.loads(line) for line in heard.lines if '"tick"' in line]
