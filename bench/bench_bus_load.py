@@ -13,7 +13,6 @@ CPU time less the sender thread's), the sender's.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 import time
@@ -23,16 +22,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from bus_load import saturate  # noqa: E402
-from report import report  # noqa: E402
+from report import arguments, report  # noqa: E402
 from service_helpers import BUNDLED_LOG  # noqa: E402
 from test_service_runner import ListSink, make_config  # noqa: E402
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = arguments(__doc__, "bus_load.json")
     ap.add_argument("--seconds", type=float, default=600.0)
     ap.add_argument("--fps", type=float, default=4000.0)
-    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "bus_load.json")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         channel = f"saturated-{time.monotonic_ns()}"

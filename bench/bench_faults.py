@@ -15,7 +15,6 @@ forecasts per kill, each within its downtime; the last life ran to the end, exit
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import tempfile
@@ -25,16 +24,15 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from kill_harness import analyse, problems, read_log_lines, reference_estimates, supervise  # noqa: E402
-from report import report  # noqa: E402
+from report import arguments, report  # noqa: E402
 from service_helpers import BUNDLED_LOG  # noqa: E402
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = arguments(__doc__, "faults.json")
     ap.add_argument("--kills", type=int, default=20)
     ap.add_argument("--speed", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=28)
-    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "faults.json")
     args = ap.parse_args()
     lines = read_log_lines(BUNDLED_LOG, 0.0, 1e9)
     with tempfile.TemporaryDirectory() as tmp:

@@ -15,7 +15,6 @@ used + frames rejected by reason, run by run.
 
 from __future__ import annotations
 
-import argparse
 import random
 import sys
 import tempfile
@@ -30,15 +29,14 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from fuzz_inputs import accounted, drive_lines, run_fuzzed_frames, run_fuzzed_log  # noqa: E402
-from report import report  # noqa: E402
+from report import arguments, report  # noqa: E402
 from service_helpers import BUNDLED_LOG  # noqa: E402
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = arguments(__doc__, "fuzz.json")
     ap.add_argument("--minutes", type=float, default=10.0)
     ap.add_argument("--seed", type=int, default=28)
-    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "fuzz.json")
     args = ap.parse_args()
     lines = drive_lines(BUNDLED_LOG)
     frames = list(can.LogReader(str(BUNDLED_LOG)))

@@ -17,7 +17,6 @@ hour; every frame accounted for. Reported: estimator resets, CPU time, simulated
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import subprocess
@@ -30,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "tests"))
 
 from bench_service import as_deployed  # noqa: E402
-from report import report  # noqa: E402
+from report import arguments, report  # noqa: E402
 from service_helpers import Lines, free_port  # noqa: E402
 from soak_day import COOLING_W_PER_K, day_log  # noqa: E402
 
@@ -110,10 +109,9 @@ def figures(run: dict, day: dict) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = arguments(__doc__, "soak.json")
     ap.add_argument("--hours", type=float, default=24.0)
     ap.add_argument("--cache", type=Path, default=Path.home() / ".cache" / "packtherm" / "soak")
-    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "soak.json")
     args = ap.parse_args()
     t = time.monotonic()
     log, day = day_log(args.cache, args.hours)

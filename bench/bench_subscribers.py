@@ -15,7 +15,6 @@ machine's load does not change), against the target p99 <= 2 ms.
 
 from __future__ import annotations
 
-import argparse
 import sys
 import tempfile
 from dataclasses import replace
@@ -28,7 +27,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 from bench_service import tecm_step_us  # noqa: E402
 from bus_load import FannedOut, fan_out  # noqa: E402
-from report import report  # noqa: E402
+from report import arguments, report  # noqa: E402
 from service_helpers import cut_log, free_port  # noqa: E402
 from test_service_runner import make_config  # noqa: E402
 
@@ -50,10 +49,9 @@ def ticks_ms(run: FannedOut) -> dict:
 
 
 def main() -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap = arguments(__doc__, "subscribers.json")
     ap.add_argument("--log-s", type=float, default=1200.0)
     ap.add_argument("--speed", type=float, default=20.0)
-    ap.add_argument("--out", type=Path, default=ROOT / "bench" / "results" / "subscribers.json")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)

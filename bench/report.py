@@ -4,11 +4,20 @@ exit status (0 when every check passed)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 from pathlib import Path
 
 Row = tuple[str, str, str]  # what, the figure, a note
+RESULTS = Path(__file__).resolve().parent / "results"
+
+
+def arguments(doc: str, name: str) -> argparse.ArgumentParser:
+    """A bench's command line: its docstring's first line, `--out` (bench/results/`name`)."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--out", type=Path, default=RESULTS / name)
+    return ap
 
 
 def machine() -> dict:
