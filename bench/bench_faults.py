@@ -61,6 +61,7 @@ def main() -> int:
         "max_tick_soc_change_pct": got["max_tick_soc_change_pct"],
         "downtime_per_kill_log_s_median": got["downtime_log_s"] / max(got["kills"], 1),
         "hole_starts_behind_kill_s_median": statistics.median(got["hole_starts_behind_kill_s"] or [0.0]),
+        "hole_ends_past_downtime_s_max": max(got["hole_ends_past_downtime_s"], default=0.0),
         "wall_s": got["wall_s"],
     }  # fmt: skip
     results = {
@@ -69,6 +70,7 @@ def main() -> int:
         "figures": fig,
         "analysis": got,
         "problems": found,
+        "lives_said": [life.stderr[-3:] for life in result.lives],
         "pass": {"contract": not found, "kills": got["kills"] == args.kills},
     }  # fmt: skip
     rows = [
@@ -81,6 +83,8 @@ def main() -> int:
          f"a tick's change at most {got['max_tick_soc_change_pct']:.4f} %"),
         ("forecasts received", f"{got['forecasts']:,}", f"{got['duplicate_forecast_stamps']} duplicate stamps"),
         ("holes", f"{got['holes']}", f"{fig['holes_outside_downtime']} outside a downtime"),
+        ("hole end past its downtime, max", f"{fig['hole_ends_past_downtime_s_max']:.0f} s",
+         "log time; a restart's first forecast the subscriber got"),
         ("downtime (log time)", f"{got['downtime_log_s']:.0f} s", f"{got['lines_dropped']:,} lines nobody read"),
         ("problems", f"{len(found)}", "; ".join(found)[:200]),
     ]  # fmt: skip

@@ -236,6 +236,9 @@ def analyse(s: Supervised, reference: list[dict]) -> dict:
         "hole_starts_behind_kill_s": [
             round(k - a, 3) for k, (a, _) in zip(kills, holes, strict=False)
         ],
+        "hole_ends_past_downtime_s": [  # > 0: forecasts not received after the restart
+            round(b - hi, 3) for (_, b), (_, hi) in zip(holes, downtime, strict=False)
+        ],
         "downtime_log_s": sum(hi - lo for lo, hi in downtime),
         "lines_dropped": len(s.dropped_s),
         "resumes": resumes,
