@@ -89,6 +89,7 @@ class Life:
 class Supervised:
     lives: list[Life]
     records: list[dict]  # what the subscriber printed
+    missed: int  # what its miss detection counted
     dropped_s: list[float]  # log times of the lines the player dropped
     wall_s: float
 
@@ -146,7 +147,8 @@ def supervise(
         sub.terminate()
         sub.wait(timeout=20)
     records = [json.loads(line) for line in heard.lines if '"tick"' in line]
-    return Supervised(lives, records, player.dropped, time.monotonic() - t0)
+    missed = sum(json.loads(line)["missed"] for line in heard.lines if '"missed"' in line)
+    return Supervised(lives, records, missed, player.dropped, time.monotonic() - t0)
 
 
 def read_log_lines(path: Path, start_s: float, end_s: float) -> list[str]:
@@ -231,6 +233,7 @@ def analyse(s: Supervised, reference: list[dict]) -> dict:
         "lives": len(s.lives),
         "forecasts": len(stamps),
         "duplicate_forecast_stamps": len(stamps) - len(grid),
+        "missed_counted": s.missed,  # by the subscriber's miss detection, all kinds
         "holes": len(holes),
         "holes_outside_downtime": unexplained,
         "hole_starts_behind_kill_s": [
