@@ -68,11 +68,15 @@ bench: $(VENV)/.installed-test
 		$(PY) $$b || exit 1; done
 
 # The long forms of issue 28's scenarios (their short forms are in `make test`), one after
-# the other, each writing bench/results/<name>.json and printing its table; RELIABILITY.md
-# quotes them. `make soak SOAK_HOURS=6` for a shorter day (the day is cached in
-# ~/.cache/packtherm/soak: building 24 h takes ~3 min).
+# the other (all of them even when one fails; the exit status says so), each writing
+# bench/results/<name>.json and printing its table; RELIABILITY.md quotes them (~35 min).
+# `make soak SOAK_HOURS=6` for a shorter day (the day is cached in ~/.cache/packtherm/soak:
+# building 24 h takes ~3 min).
 SOAK_HOURS ?= 24
-reliability: soak bus-load fuzz kills subscribers
+reliability: $(VENV)/.installed-test
+	status=0; $(PY) bench/bench_soak.py --hours $(SOAK_HOURS) || status=1; \
+	for b in $(filter-out bench/bench_soak.py,$(RELIABILITY_BENCHES)); do \
+		$(PY) $$b || status=1; done; exit $$status
 
 soak: $(VENV)/.installed-test
 	$(PY) bench/bench_soak.py --hours $(SOAK_HOURS)

@@ -1,6 +1,6 @@
 """Soak: a simulated day through the whole service, unpaced.
 
-    python bench/bench_soak.py [--hours 24] [--out bench/results/soak.json]
+    python bench/bench_soak.py [--hours 24] [--cache ~/.cache/packtherm/soak] [--out bench/results/soak.json]
 
 The day (bench/soak_day.py: bus routes end to end, drivers A-D in turn, 15-45 degC over
 the day, a charge at each terminus, the pack cooled towards ambient) as a candump log,
