@@ -36,10 +36,10 @@ from packtherm.drivers.zenoh_session import ZenohSettings  # noqa: E402
 TARGET_P99_MS = 2.0
 
 
-def replay(work: Path, log: Path, speed: float, subscribers: int) -> FannedOut:
+def replay(work: Path, log: Path, speed: float, subscribers: int, late: int | None) -> FannedOut:
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     config = replace(make_config(work), zenoh=ZenohSettings(listen=(endpoint,)))
-    return fan_out(config, log, speed, subscribers=subscribers, keep_tick_times=True)
+    return fan_out(config, log, speed, subscribers, late_tick=late, keep_tick_times=True)
 
 
 def ticks_ms(run: FannedOut) -> dict:
@@ -56,8 +56,8 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp:
         work = Path(tmp)
         log = cut_log(work / "drive.log", 0.0, args.log_s)
-        alone = replay(work, log, args.speed, subscribers=0)
-        run = replay(work, log, args.speed, subscribers=10)
+        alone = replay(work, log, args.speed, subscribers=0, late=None)
+        run = replay(work, log, args.speed, subscribers=10, late=30)
         step_us = tecm_step_us()
     each = [{"received": len(t), "distinct": len(set(t)),
              "missing": len(set(run.published) - set(t))} for t in run.got]  # fmt: skip

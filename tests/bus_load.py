@@ -131,9 +131,10 @@ class FannedOut:
 
 
 def fan_out(config: ServiceConfig, log: Path, speed: float, subscribers: int = 10,
-            late_tick: int = 30, keep_tick_times: bool = False) -> FannedOut:  # fmt: skip
+            late_tick: int | None = 30, keep_tick_times: bool = False) -> FannedOut:  # fmt: skip
     """`log` replayed at `speed` into a Zenoh peer listening on `config.zenoh.listen[0]`,
-    `subscribers` connected before the first tick and one more at tick `late_tick`."""
+    `subscribers` connected before the first tick and one more at tick `late_tick` (none
+    if None)."""
     settings = ZenohSettings(connect=config.zenoh.listen[:1],
                              default_listen=("tcp/127.0.0.1:0",), extra=QUICK_RECONNECT)  # fmt: skip
     with ZenohPublisher(config.zenoh, config.vehicle_id) as publisher:
