@@ -101,6 +101,7 @@ class Life:
 class Supervised:
     lives: list[Life]
     records: list[dict]  # what the subscriber printed
+    missed: int  # what its miss detection counted
     dropped_s: list[float]  # log times of the lines the player dropped
     wall_s: float
 
@@ -127,6 +128,7 @@ def supervise(
     t0 = time.monotonic()
     player.start()
     lives: list[Life] = []
+    proc: subprocess.Popen | None = None
     try:
         while True:
             if lives and not player.is_alive():
@@ -151,10 +153,14 @@ def supervise(
         player.join(timeout=600)
         heard.quiet(1.5, 20.0)
     finally:
+        if proc is not None and proc.poll() is None:  # a check failed with a life running
+            proc.kill()
+            proc.wait(timeout=20)
         sub.terminate()
         sub.wait(timeout=20)
     records = [json.loads(line) for line in heard.lines if '"tick"' in line]
-    return Supervised(lives, records, player.dropped, time.monotonic() - t0)
+    missed = sum(json.loads(line)["missed"] for line in heard.lines if '"missed"' in line)
+    return Supervised(lives, records, missed, player.dropped, time.monotonic() - t0)
 
 
 def read_log_lines(path: Path, start_s: float, end_s: float) -> list[str]:
@@ -239,10 +245,14 @@ def analyse(s: Supervised, reference: list[dict]) -> dict:
         "lives": len(s.lives),
         "forecasts": len(stamps),
         "duplicate_forecast_stamps": len(stamps) - len(grid),
+        "missed_counted": s.missed,  # by the subscriber's miss detection, all kinds
         "holes": len(holes),
         "holes_outside_downtime": unexplained,
         "hole_starts_behind_kill_s": [
             round(k - a, 3) for k, (a, _) in zip(kills, holes, strict=False)
+        ],
+        "hole_ends_past_downtime_s": [  # > 0: forecasts not received after the restart
+            round(b - hi, 3) for (_, b), (_, hi) in zip(holes, downtime, strict=False)
         ],
         "downtime_log_s": sum(hi - lo for lo, hi in downtime),
         "lines_dropped": len(s.dropped_s),
@@ -252,3 +262,31 @@ def analyse(s: Supervised, reference: list[dict]) -> dict:
         "exit_codes": [life.returncode for life in s.lives],
         "wall_s": s.wall_s,
     }
+
+
+def problems(got: dict, kills: int) -> list[str]:
+    """What `analyse`'s figures of a run with `kills` kills break of the contract (empty when
+    none): every life killed but the last, which reached the log's end with exit 0; each
+    restart resumed the last tick's state (or the one before: SOC and temperature within
+    one tick's change), never a fresh start; no duplicate forecast stamp; one hole a kill,
+    each within its downtime."""
+    found = []
+    if got["exit_codes"] != [-9] * kills + [0]:
+        found.append(f"exit codes {got['exit_codes']}")
+    for r in got["resumes"]:
+        if not r["resumed"]:
+            found.append(f"not resumed: {r}")
+        elif r["saved_tick"] < r["last_tick"] - 1:
+            found.append(f"resumed an older state: {r}")
+        elif r["temp_lost_k"] > got["max_tick_temp_change_k"]:
+            found.append(f"temperature off by more than a tick's change: {r}")
+        elif r["soc_lost_pct"] > got["max_tick_soc_change_pct"]:
+            found.append(f"SOC off by more than a tick's change: {r}")
+        elif "first_estimate_c" in r and r["first_estimate_c"] is None:
+            # (the first sample of a restart can race the subscriber: then it is not there)
+            found.append(f"a fresh start: {r}")
+    if got["duplicate_forecast_stamps"]:
+        found.append(f"{got['duplicate_forecast_stamps']} duplicate forecast stamps")
+    if got["holes"] != kills or got["holes_outside_downtime"]:
+        found.append(f"{got['holes']} holes, outside the downtime: {got['holes_outside_downtime']}")
+    return found
