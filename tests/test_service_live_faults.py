@@ -18,7 +18,7 @@ from packtherm.service.onboard.runner import Runner
 
 FLAPS = ((2.5, 3.5), (5.0, 6.0), (7.5, 8.5), (10.0, 11.0))  # s after the start: down, up
 STEPS = ((4.2, 3600.0), (9.1, -3600.0))  # s after the start: the wall clock steps by
-RUN_S = 13.5
+RUN_S = 16.0  # 5 s after the last flap: the slow messages (SOC, ambient) have come again
 
 
 class SteppedClock:
@@ -77,6 +77,7 @@ def test_flaps_and_clock_steps_keep_the_cadence_and_are_counted(tmp_path):
             m.timestamp = clock()
             tx.send(m)
             sent += 1
+        ticks_while_sending = len(sink.of("estimate"))
     runner.stop()
     thread.join(timeout=5)
     elapsed = time.monotonic() - t0
@@ -90,7 +91,11 @@ def test_flaps_and_clock_steps_keep_the_cadence_and_are_counted(tmp_path):
     check_payload("health", health)
     can_health = health["can"]
     assert can_health["bus_episodes"] == len(FLAPS) == can_health["bus_reconnects"]
-    assert can_health["bus_connected"] and health["stale_inputs"] == []  # all valid again
+    assert can_health["bus_connected"]
+    # all valid again after the last flap, while the bus still carried the log (the ticks
+    # after it stopped, up to the runner's stop, may find the slow messages stale)
+    sending = [h for h in sink.of("health") if h["tick"] < ticks_while_sending]
+    assert sending[-1]["tick"] >= FLAPS[-1][1] + 3 and sending[-1]["stale_inputs"] == []
     assert can_health["frames_seen"] == can_health["frames_used"] + sum(
         can_health["rejected"].values()
     )
