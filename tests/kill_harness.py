@@ -55,13 +55,9 @@ class FifoPlayer(threading.Thread):
             wait = t0 + (ts - first) / self.speed - time.monotonic()
             if wait > 0:
                 time.sleep(wait)
-            if fd is None:
-                try:  # opens only while a reader has the FIFO open
-                    fd = os.open(self.fifo, os.O_WRONLY | os.O_NONBLOCK)
-                    os.set_blocking(fd, True)
-                except OSError:
-                    self.dropped.append(ts)
-                    continue
+            if fd is None and (fd := self._open_if_read()) is None:
+                self.dropped.append(ts)
+                continue
             try:
                 os.write(fd, line.encode())
                 self.written += 1
@@ -75,15 +71,21 @@ class FifoPlayer(threading.Thread):
         if fd is not None:
             os.close(fd)
 
+    def _open_if_read(self) -> int | None:
+        """The FIFO opened for (blocking) writes if a reader has it open, else None."""
+        try:
+            fd = os.open(self.fifo, os.O_WRONLY | os.O_NONBLOCK)
+        except OSError:
+            return None
+        os.set_blocking(fd, True)
+        return fd
+
     def _open_when_read(self, timeout_s: float) -> int | None:
-        """The FIFO opened for writing once a reader has it open (its open() returns)."""
+        """`_open_if_read`, tried until a reader comes or `timeout_s` has passed."""
         deadline = time.monotonic() + timeout_s
-        while time.monotonic() < deadline:
-            try:
-                return os.open(self.fifo, os.O_WRONLY | os.O_NONBLOCK)
-            except OSError:
-                time.sleep(0.05)
-        return None
+        while (fd := self._open_if_read()) is None and time.monotonic() < deadline:
+            time.sleep(0.05)
+        return fd
 
 
 @dataclass

@@ -169,10 +169,9 @@ def test_sigterm_finishes_the_tick_saves_and_exits_0_within_2_s(tmp_path, log_12
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     run = service(log_120s, endpoint, env=env, speed="2")
     sub = start_subscriber(endpoint, "vehicle/bus-001/bms/thermal/forecast", 60.0)
-    heard = Lines(sub.stdout)
-    deadline = time.monotonic() + 60.0  # five ticks published, however slow the start
-    while sum('"payload"' in line for line in heard.lines) < 5 and time.monotonic() < deadline:
-        time.sleep(0.1)
+    heard, k = Lines(sub.stdout), -1
+    for _ in range(5):  # five forecasts published, however slow the start
+        k = heard.wait_for('"payload"', 60.0, after=k + 1)
     sub.kill()
     sub.wait(timeout=10)
     t0 = time.monotonic()
