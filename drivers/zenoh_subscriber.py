@@ -6,6 +6,10 @@ forecast at once, and one that started before the service gets its first ticks),
 recovers from the cache or counts (`missed`) samples it missed (heartbeats and sequence
 numbers). Payloads arrive as decoded JSON on a queue; one that is not JSON is counted,
 not raised.
+
+Liveliness is followed by a liveliness subscriber with history (the tokens already up are
+reported on joining, then each one that appears or goes), not by polling: a poll whose
+reply is late under load would report a running service as gone.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ from __future__ import annotations
 import contextlib
 import json
 import queue
+import threading
 from dataclasses import dataclass
 from typing import Any
 
@@ -32,11 +37,15 @@ class ZenohSubscriber:
     def __init__(self, settings: ZenohSettings, vehicle: str = "*", kinds: str = "*") -> None:
         self.settings = settings
         self.key = f"{ROOT.format(vehicle_id=vehicle)}/{kinds}"
+        self.alive_key = f"{ROOT.format(vehicle_id=vehicle)}/alive"
         self.queue: queue.Queue[Received] = queue.Queue()
         self.undecodable = 0
         self.missed = 0
         self._session: Any = None
         self._sub: Any = None
+        self._alive_sub: Any = None
+        self._tokens: dict[str, bool] = {}  # liveliness key -> up (False: it went)
+        self._tokens_lock = threading.Lock()
 
     def open(self) -> ZenohSubscriber:
         from zenoh.ext import HistoryConfig, RecoveryConfig, declare_advanced_subscriber
@@ -51,6 +60,9 @@ class ZenohSubscriber:
             subscriber_detection=True,
         )
         self._sub.sample_miss_listener(self._on_miss)
+        self._alive_sub = self._session.liveliness().declare_subscriber(
+            self.alive_key, self._on_token, history=True
+        )
         return self
 
     def _on_sample(self, sample: Any) -> None:
@@ -67,16 +79,24 @@ class ZenohSubscriber:
     def _on_miss(self, miss: Any) -> None:
         self.missed += int(miss.nb)
 
-    def alive(self, vehicle: str = "*") -> list[str]:
-        """Keys of the services whose liveliness token is up."""
-        replies = self._session.liveliness().get(f"{ROOT.format(vehicle_id=vehicle)}/alive")
-        return [str(r.ok.key_expr) for r in replies if r.ok is not None]
+    def _on_token(self, sample: Any) -> None:
+        from zenoh import SampleKind
+
+        with self._tokens_lock:
+            self._tokens[str(sample.key_expr)] = sample.kind == SampleKind.PUT
+
+    def liveliness(self) -> dict[str, bool]:
+        """Liveliness keys seen since joining: True while the token is up, False once it went
+        (a service never seen is absent: unknown, not gone)."""
+        with self._tokens_lock:
+            return dict(self._tokens)
 
     def close(self) -> None:
-        if self._sub is not None:
-            with contextlib.suppress(Exception):  # already gone with a closed session
-                self._sub.undeclare()
-            self._sub = None
+        for sub in (self._sub, self._alive_sub):
+            if sub is not None:
+                with contextlib.suppress(Exception):  # already gone with a closed session
+                    sub.undeclare()
+        self._sub = self._alive_sub = None
         if self._session is not None:
             self._session.close()
             self._session = None

@@ -77,9 +77,10 @@ def test_most_urgent_first_and_stale_last():
     table = fleet.read(lambda vs, rej: views.table(vs, rej, 101.0, 10.0))
     assert [r["vehicle"] for r in table["rows"]] == ["now", "soon", "close", "calm", "gone"]
     assert [r["stale"] for r in table["rows"]] == [False] * 4 + [True]
-    fleet.set_alive({"now", "soon", "close"})  # calm's token went: stale at once
+    fleet.set_alive({"now": True, "soon": True, "calm": False})  # calm's token went
     table = fleet.read(lambda vs, rej: views.table(vs, rej, 101.0, 10.0))
     assert {r["vehicle"] for r in table["rows"] if r["stale"]} == {"calm", "gone"}
+    assert [r["alive"] for r in table["rows"] if r["vehicle"] == "close"] == [None]  # unknown
 
 
 def test_history_for_a_late_page_and_only_new_points_after():

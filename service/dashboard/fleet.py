@@ -29,7 +29,7 @@ class Vehicle:
     # [seq, t, temp_c, sigma_k, sensor_c, tick] of each estimate; [seq, t, recommend] of advice
     points: deque[list[Any]] = field(default_factory=lambda: deque(maxlen=MAX_POINTS))
     advice: deque[list[Any]] = field(default_factory=lambda: deque(maxlen=MAX_POINTS))
-    alive: bool | None = None  # its liveliness token: None until asked
+    alive: bool | None = None  # its liveliness token up; None: no token seen yet
     seq: int = 0
     reset_t: float | None = None  # when the estimator last re-initialised (vehicle clock)
 
@@ -91,11 +91,11 @@ class Fleet:
         with self._lock:
             self.rejected[reason] += n
 
-    def set_alive(self, alive_ids: set[str]) -> None:
-        """The vehicles whose liveliness token is up now (the others' is not)."""
+    def set_alive(self, alive: dict[str, bool]) -> None:
+        """Vehicle id -> whether its liveliness token is up; a vehicle absent is unknown."""
         with self._lock:
             for vid, v in self.vehicles.items():
-                v.alive = vid in alive_ids
+                v.alive = alive.get(vid)
 
     def read(self, fn: Callable[[dict[str, Vehicle], Counter[str]], Any]) -> Any:
         """fn(vehicles, rejected) under the lock: a consistent view for the web server."""

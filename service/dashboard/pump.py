@@ -1,6 +1,6 @@
-"""Feed a `ZenohSubscriber`'s payloads into a `Fleet` (one thread), and ask zenoh every
-second which vehicles' liveliness tokens are up (another), so a vehicle whose service
-stopped turns stale at once rather than after the stale timeout.
+"""Feed a `ZenohSubscriber`'s payloads into a `Fleet` (one thread), and every second the
+liveliness tokens it has seen come and go (another), so a vehicle whose service stopped
+turns stale at once rather than after the stale timeout.
 """
 
 from __future__ import annotations
@@ -17,9 +17,9 @@ from .fleet import Fleet
 _ALIVE = re.compile(r"^vehicle/([^/]+)/bms/thermal/alive$")
 
 
-def alive_ids(keys: list[str]) -> set[str]:
-    """The vehicle ids of liveliness keys `vehicle/{id}/bms/thermal/alive`."""
-    return {m.group(1) for k in keys if (m := _ALIVE.match(k))}
+def alive_by_id(tokens: dict[str, bool]) -> dict[str, bool]:
+    """Vehicle id -> token up, from liveliness keys `vehicle/{id}/bms/thermal/alive`."""
+    return {m.group(1): up for k, up in tokens.items() if (m := _ALIVE.match(k))}
 
 
 class Pump:
@@ -65,4 +65,4 @@ class Pump:
     def _liveliness(self) -> None:
         while not self._stop.wait(self.alive_every_s):
             with contextlib.suppress(Exception):  # a session closing under us
-                self.fleet.set_alive(alive_ids(self.sub.alive()))
+                self.fleet.set_alive(alive_by_id(self.sub.liveliness()))
