@@ -6,6 +6,13 @@ and announces itself (publisher detection), so a late `AdvancedSubscriber` with 
 gets the latest state at once; heartbeats let subscribers detect missed samples. A
 liveliness token `vehicle/{vehicle_id}/bms/thermal/alive` exists while the service runs.
 
+The first put waits (at most `MATCH_WAIT_S`, once, in `open`) until a subscriber somewhere
+matches one of the keys. A restarted service whose subscribers reconnect a moment later
+would otherwise publish its first samples into its cache only, and an AdvancedSubscriber
+that then gets a newer sample live before its history reply drops the older ones without
+counting them missed (zenoh 1.10's AdvancedSubscriber delivers the first live sample of a
+new publisher at once). Matched first, they all go live, in order.
+
 A put that fails is counted and the service goes on: a subscriber or a router that went
 away must not stop the vehicle's loop. A peer that restarts reconnects by itself (zenoh).
 A session that cannot be opened yet (its port in use, no router for a client) can be
@@ -18,6 +25,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import threading
+import time
 from collections.abc import Callable, Iterable
 from typing import Any
 
@@ -33,6 +41,8 @@ ROOT = "vehicle/{vehicle_id}/bms/thermal"
 # late, or started before the service, gets at once, and what miss recovery can resend
 CACHE_SAMPLES = 60
 HEARTBEAT_S = 1.0
+MATCH_WAIT_S = 2.0  # at open: how long to wait for a subscriber before the first put
+MATCH_POLL_S = 0.02
 
 
 def _encode(payload: dict[str, Any]) -> bytes:
@@ -54,8 +64,16 @@ def alive_key(vehicle_id: str) -> str:
 class ZenohPublisher:
     """A session with one AdvancedPublisher per payload kind (context manager)."""
 
-    def __init__(self, settings: ZenohSettings, vehicle_id: str, kinds: Iterable[str] = KINDS):
+    def __init__(
+        self,
+        settings: ZenohSettings,
+        vehicle_id: str,
+        kinds: Iterable[str] = KINDS,
+        match_wait_s: float = MATCH_WAIT_S,
+    ):
         self.settings = settings
+        self.match_wait_s = match_wait_s
+        self.matched_at_open: bool | None = None  # a subscriber matched before the first put
         self.vehicle_id = vehicle_id
         self.kinds = tuple(kinds)
         self.sent = dict.fromkeys(self.kinds, 0)
@@ -86,9 +104,27 @@ class ZenohPublisher:
                 publisher_detection=True,
             )
         self._token = session.liveliness().declare_token(alive_key(self.vehicle_id))
+        self.matched_at_open = self._wait_for_a_subscriber(session)
         self._session = session
         self._publishers = publishers  # last: a put from another thread sees all or none
         return self
+
+    def _wait_for_a_subscriber(self, session: Any) -> bool:
+        """Whether a subscriber matched one of the keys within `match_wait_s` (plain probe
+        publishers: an AdvancedPublisher does not expose its matching status)."""
+        probes = [session.declare_publisher(key_of(self.vehicle_id, k)) for k in self.kinds]
+        try:
+            deadline = time.monotonic() + self.match_wait_s
+            while not any(p.matching_status.matching for p in probes):
+                if time.monotonic() >= deadline or self._closing.is_set():
+                    log.debug("zenoh: no subscriber after %.1f s; publishing", self.match_wait_s)
+                    return False
+                time.sleep(MATCH_POLL_S)
+            return True
+        finally:
+            for p in probes:
+                with contextlib.suppress(Exception):
+                    p.undeclare()
 
     def open_in_background(
         self, delays: Iterable[float], on_open: Callable[[ZenohPublisher], None] | None = None
@@ -128,6 +164,7 @@ class ZenohPublisher:
     def counters(self) -> dict[str, Any]:
         """Health view: whether the session is open, and what was not published."""
         return {"session_open": self.connected, "open_failures": self.open_failures,
+                "matched_at_open": self.matched_at_open,
                 "unpublished": dict(self.unpublished), "put_failures": dict(self.failed)}  # fmt: skip
 
     @property
