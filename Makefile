@@ -9,7 +9,7 @@ EXTRAS := dev,reference,train,mf4,dashboard,kuksa
 FAST := not physics and not vm and not slow
 
 .PHONY: demo tour test test-fast test-latest typecheck lock bench vm-deps wheel-check \
-	training-data forecast-model clean reliability soak bus-load fuzz kills subscribers
+	training-data forecast-model clean reliability soak bus-load fuzz kills subscribers flaps
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -79,7 +79,8 @@ SOAK_HOURS ?= 24
 reliability: $(VENV)/.installed-test
 	status=0; $(PY) bench/bench_soak.py --hours $(SOAK_HOURS) || status=1; \
 	for b in $(filter-out bench/bench_soak.py,$(RELIABILITY_BENCHES)); do \
-		$(PY) $$b || status=1; done; exit $$status
+		$(PY) $$b || status=1; done; \
+	$(MAKE) flaps || status=1; exit $$status
 
 soak: $(VENV)/.installed-test
 	$(PY) bench/bench_soak.py --hours $(SOAK_HOURS)
@@ -95,6 +96,11 @@ fuzz: $(VENV)/.installed-test
 # kill -9 at 20 random moments under a supervisor loop
 kills: $(VENV)/.installed-test
 	$(PY) bench/bench_faults.py
+
+# the CAN interface down for a second every 2.5 s for a minute (the live-faults test's long
+# form; its short form flaps for 10 s)
+flaps: $(VENV)/.installed-test
+	FLAP_FOR_S=60 $(PY) -m pytest -q -s tests/test_service_live_faults.py -k flaps
 
 # ten subscribers and a late joiner; tick p50/p99
 subscribers: $(VENV)/.installed-test

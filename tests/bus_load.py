@@ -9,14 +9,17 @@ and its own CPU time, so a run can say how much of the process the service used.
 
 `saturate` runs a live service (a `Runner` on the virtual bus, in a thread) through such a
 bus, the same way for the short test and the ten-minute bench. `fan_out` is the other
-load: a replay publishing to ten subscribers and a late joiner on loopback (the test, and
-bench/bench_subscribers.py with the tick times kept).
+load: a replay publishing to ten subscribers and a late joiner on loopback, in a process of
+their own (the test, and bench/bench_subscribers.py with the tick times kept).
 """
 
 from __future__ import annotations
 
+import json
 import os
 import random
+import subprocess
+import sys
 import threading
 import time
 from dataclasses import dataclass
@@ -25,12 +28,11 @@ from pathlib import Path
 import can
 
 from packtherm.drivers.zenoh_publisher import ZenohPublisher
-from packtherm.drivers.zenoh_session import QUICK_RECONNECT, ZenohSettings
-from packtherm.drivers.zenoh_subscriber import ZenohSubscriber
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.runner import PayloadSink, Runner, RunStats
 
 BATCH_S = 0.01  # frames are sent in batches, every 10 ms
+SUBSCRIBER_HOST = Path(__file__).with_name("subscriber_host.py")
 
 
 class SaturatedSender(threading.Thread):
@@ -133,35 +135,36 @@ class FannedOut:
 def fan_out(config: ServiceConfig, log: Path, speed: float, subscribers: int = 10,
             late_tick: int | None = 30, keep_tick_times: bool = False) -> FannedOut:  # fmt: skip
     """`log` replayed at `speed` into a Zenoh peer listening on `config.zenoh.listen[0]`,
-    `subscribers` connected before the first tick and one more at tick `late_tick` (none
-    if None)."""
-    settings = ZenohSettings(connect=config.zenoh.listen[:1],
-                             default_listen=("tcp/127.0.0.1:0",), extra=QUICK_RECONNECT)  # fmt: skip
-    with ZenohPublisher(config.zenoh, config.vehicle_id) as publisher:
-        early = [ZenohSubscriber(settings, kinds="forecast").open() for _ in range(subscribers)]
-        late: list[ZenohSubscriber] = []
-        try:
-            time.sleep(1.0)  # each is connected and has declared its interest
+    `subscribers` (in another process, tests/subscriber_host.py) connected before the first
+    tick and one more at tick `late_tick` (none if None)."""
+    host = subprocess.Popen([sys.executable, str(SUBSCRIBER_HOST), config.zenoh.listen[0],
+                             str(subscribers)], stdin=subprocess.PIPE, stdout=subprocess.PIPE,
+                            text=True)  # fmt: skip
+    assert host.stdin is not None and host.stdout is not None
+    try:
+        with ZenohPublisher(config.zenoh, config.vehicle_id) as publisher:
+            if host.stdout.readline().strip() != "ready":
+                raise RuntimeError("the subscriber host did not start")
             published: list[int] = []
 
             def on_tick(result) -> None:
                 if result.forecasts:
                     published.append(result.tick)
                 if result.tick == late_tick:
-                    late.append(ZenohSubscriber(settings, kinds="forecast").open())
+                    host.stdin.write("late\n")
+                    host.stdin.flush()
 
             runner = Runner(config, publisher, log_path=log, speed=speed, save_state=False,
                             on_tick=on_tick, keep_tick_times=keep_tick_times)  # fmt: skip
             runner.run()
-            time.sleep(1.5)  # what is on its way
-            got = []
-            for sub in [*early, *late]:
-                ticks = []
-                while not sub.queue.empty():
-                    ticks.append(sub.queue.get().payload["tick"])
-                got.append(ticks)
-            missed = sum(sub.missed for sub in [*early, *late])
-        finally:
-            for sub in [*early, *late]:
-                sub.close()
-    return FannedOut(published, got, missed, runner.stats)
+            host.stdin.write("report\n")
+            host.stdin.flush()
+            report = json.loads(host.stdout.readline())
+    finally:
+        host.stdin.close()  # at its end of input the host reports, closes and exits
+        try:
+            host.wait(timeout=30)
+        except subprocess.TimeoutExpired:
+            host.kill()
+            host.wait()
+    return FannedOut(published, report["got"], report["missed"], runner.stats)

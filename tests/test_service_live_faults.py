@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import errno
 import itertools
+import os
 import threading
 import time
 
@@ -16,9 +17,12 @@ from test_service_runner import ListSink, make_config
 
 from packtherm.service.onboard.runner import Runner
 
-FLAPS = ((2.5, 3.5), (5.0, 6.0), (7.5, 8.5), (10.0, 11.0))  # s after the start: down, up
+# the interface goes down for a second every 2.5 s, for 10 s here and for a minute in the
+# long form (`make flaps`: FLAP_FOR_S=60)
+FLAP_FOR_S = float(os.environ.get("FLAP_FOR_S", "10"))
+FLAPS = tuple((2.5 * k, 2.5 * k + 1.0) for k in range(1, int(FLAP_FOR_S / 2.5) + 1))
 STEPS = ((4.2, 3600.0), (9.1, -3600.0))  # s after the start: the wall clock steps by
-RUN_S = 16.0  # 5 s after the last flap: the slow messages (SOC, ambient) have come again
+RUN_S = FLAPS[-1][1] + 5.0  # the slow messages (SOC, ambient) have come again
 
 
 class SteppedClock:
@@ -61,7 +65,7 @@ def test_flaps_and_clock_steps_keep_the_cadence_and_are_counted(tmp_path):
                     save_state=False, wall_clock=clock)  # fmt: skip
     thread = threading.Thread(target=runner.run)
     thread.start()
-    frames = list(can.LogReader(str(cut_log(tmp_path / "live.log", 0.0, 30.0))))
+    frames = list(can.LogReader(str(cut_log(tmp_path / "live.log", 0.0, RUN_S + 10.0))))
     steps = list(STEPS)
     sent = 0
     with can.Bus(interface="virtual", channel=channel, preserve_timestamps=True) as tx:
@@ -113,3 +117,7 @@ def test_flaps_and_clock_steps_keep_the_cadence_and_are_counted(tmp_path):
     assert health["clock_steps"] == {"steps": 2, "last_step_s": flagged[-1]}
     assert can_health["rejected"]["timestamp_backwards"] == 0  # frames follow the steady timeline
     assert can_health["timeline_resets"] == 0
+    print(f"\n{elapsed:.0f} s live, {len(FLAPS)} flaps: {can_health['bus_episodes']} episodes, "
+          f"{can_health['bus_reconnects']} reconnections; {len(ticks)} ticks, each published "
+          f"once; {can_health['frames_seen']:,} frames seen of {sent:,} sent; clock steps "
+          f"flagged {[round(s) for s in flagged]} s")  # fmt: skip
