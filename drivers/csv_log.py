@@ -25,7 +25,7 @@ DRIVE_COLUMNS = (
     "time_s",
     "speed_kmh",
     "accel_mps2",
-    *(name for name in VEHICLE_INPUTS if name != "speed_kmh"),
+    *(name for name in VEHICLE_INPUTS if name not in ("speed_kmh", "cooling_w")),
 )
 
 # Optional text columns a drive log may carry after DRIVE_COLUMNS (`packtherm simulate`

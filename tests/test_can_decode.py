@@ -63,10 +63,11 @@ def test_samples_follow_the_drive():
     config, db = load(FOREIGN_CONFIG)
     samples, _ = decode_frames(FOREIGN_CONFIG, encode_drive(config, db, drive))
     cur = VEHICLE_INPUTS.index("current_a")
+    mapped = [VEHICLE_INPUTS.index(n) for n in config.signals]
     for k, s in enumerate(samples[:20]):
-        assert s.valid.all()
+        assert s.valid[mapped].all() and not np.delete(s.valid, mapped).any()
         for i, name in enumerate(VEHICLE_INPUTS):
-            if config.signals[name].sample == "latest":
+            if name in config.signals and config.signals[name].sample == "latest":
                 assert s.value[i] == pytest.approx(drive[name][k], abs=1e-9), (k, name)
         # current at 10 Hz: window (k-1, k] holds 9 frames of row k-1 and the one at k
         window = (
@@ -289,7 +290,7 @@ def test_config_passes_unknown_can_keys_to_python_can_and_resolves_the_dbc():
     config = load_can_config(FOREIGN_CONFIG)
     assert config.bus_options == {"bitrate": 250000}
     assert config.dbc_path == (FOREIGN_CONFIG.parent / "foreign.dbc").resolve()
-    assert list(config.signals) == list(VEHICLE_INPUTS)
+    assert list(config.signals) == [n for n in VEHICLE_INPUTS if n != "cooling_w"]  # no chiller
 
 
 def test_bad_yaml_and_bad_dbc_are_one_line_errors(tmp_path):

@@ -54,7 +54,8 @@ def logs(tmp_path_factory) -> dict[str, Path]:
     table = read_drive_log(d / "drive.csv")
     config, db = load(FOREIGN_CONFIG)
     foreign = write_log(
-        encode_drive(config, db, {k: table[k] for k in VEHICLE_INPUTS}), d / "coach.log"
+        encode_drive(config, db, {k: table[k] for k in VEHICLE_INPUTS if k in table}),
+        d / "coach.log",
     )
     return {BUS: cut_log(d / "bus.log", 1150.0, 1290.0), ODD: foreign}
 

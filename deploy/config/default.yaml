@@ -20,6 +20,8 @@ signals:                      # model input (drive-log column name) -> DBC signa
   soc_pct:         {message: BMS_SOC, signal: SOC, scale: 1.0, offset: 0.0, min: 0, max: 100, sample: latest}
   temp_c:          {message: BMS_CellTemp, signal: CellTempMean, scale: 1.0, offset: 0.0, min: -40, max: 100, sample: latest}
   ambient_c:       {message: CCU_Ambient, signal: AmbientAirTemp, scale: 1.0, offset: 0.0, min: -40, max: 80, sample: latest}
+  # optional: the heat the active cooler's coolant takes out of the pack, W (docs/cooling.md)
+  # cooling_w:     {message: TMS_Chiller, signal: ChillerHeatRemoved, min: 0, max: 20000, sample: mean}
 pack:
   layout: 160S20P             # series x parallel cells
   cooling_w_per_k: 0.0        # hA per cell towards ambient/coolant (0: insulated)

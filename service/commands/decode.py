@@ -138,7 +138,8 @@ def samples_table(samples: list[Sample], inputs: tuple[str, ...]) -> dict[str, n
     table["time_s"] = np.array([float(s.elapsed_s) for s in samples])
     values = np.array([s.value for s in samples])
     for i, name in enumerate(inputs):
-        table[name] = values[:, i]
+        if name in table or np.isfinite(values[:, i]).any():  # cooling_w: only if sent
+            table[name] = values[:, i]
     # as the drive log defines it: the backward difference, 0 at the first row
     v, t = table["speed_kmh"], table["time_s"]
     table["accel_mps2"][0] = 0.0 if np.isfinite(v[0]) else np.nan

@@ -17,6 +17,7 @@ do without the chiller, and how much cooling keeps it under the limit.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from typing import Any
 
@@ -95,6 +96,7 @@ class PrecoolController:
                 "soc_pct": obs.soc_pct,
                 "temp_c": obs.temp_reading_c,
                 "ambient_c": obs.ambient_c,
+                "cooling_w": math.nan,  # told to the pipeline as the plant's figure, below
             }[name]
         sample = Sample(
             obs.time_s, obs.k, value, np.zeros(_N), np.isfinite(value), obs.current_rms_a

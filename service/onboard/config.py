@@ -98,10 +98,11 @@ class ServiceConfig:
         return self.can.vehicle_id
 
     def missing_inputs(self) -> dict[str, str]:
-        """Inputs the signal map does not feed, and what the service does instead."""
+        """Inputs the signal map does not feed, and what the service does instead (not the
+        optional `cooling_w`: a vehicle without an active cooler sends none, and 0 is right)."""
         out = {}
         for name in VEHICLE_INPUTS:
-            if name in self.can.signals:
+            if name in self.can.signals or name == "cooling_w":
                 continue
             if name in self.input_constants:
                 out[name] = f"constant {self.input_constants[name]:g}"

@@ -52,6 +52,7 @@ def estimate_payload(
         "current_a": json_number(x.current_a, 2),
         "voltage_v": json_number(x.voltage_v, 2),
         "ambient_c": json_number(x.ambient_c, 3),
+        "cooling_w": json_number(x.cooling_w, 1),
         "innovations": {k: json_number(v, 6) for k, v in est.innovations.items()},
         "input_ages_s": {k: json_number(v, 1) for k, v in est.ages_s.items()},
         "resets": est.resets,

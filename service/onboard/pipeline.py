@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -33,6 +33,7 @@ from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.sampler import CURRENT, Sample
 
 _INDEX = {name: k for k, name in enumerate(VEHICLE_INPUTS)}
+COOLING = "cooling_w"
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ class TickInputs:
     soc_pct: float
     temp_c: float
     ambient_c: float
+    cooling_w: float = 0.0  # the active cooler's heat removal, W for the pack (0: none known)
 
 
 @dataclass(frozen=True)
@@ -84,6 +86,7 @@ class Pipeline:
         self.cell = cell
         self.excursions = GridExcursions(cell)  # where the estimate left the parameter grid
         self._constants = dict(config.input_constants)
+        self._cooling_mapped = COOLING in config.can.signals
         self._prev_speed_kmh = math.nan
         self._tick = 0
 
@@ -94,7 +97,8 @@ class Pipeline:
         v = np.asarray(sample.value, dtype=float).tolist()  # Python floats, in one call
         for name, k in _INDEX.items():
             if v[k] != v[k]:
-                self.counters.inputs_stale[name] += 1
+                if name != COOLING or self._cooling_mapped:  # an unmapped cooler is none
+                    self.counters.inputs_stale[name] += 1
                 if name in self._constants:
                     v[k] = self._constants[name]
         speed = v[_INDEX["speed_kmh"]]
@@ -111,15 +115,21 @@ class Pipeline:
             soc_pct=v[_INDEX["soc_pct"]],
             temp_c=v[_INDEX["temp_c"]],
             ambient_c=v[_INDEX["ambient_c"]],
+            cooling_w=cooling if (cooling := v[_INDEX[COOLING]]) == cooling else 0.0,
         )
 
     def tick(
-        self, sample: Sample, dt_s: float = 1.0, forecast: bool = True, cooling_w: float = 0.0
+        self,
+        sample: Sample,
+        dt_s: float = 1.0,
+        forecast: bool = True,
+        cooling_w: float | None = None,
     ) -> TickResult:
         """Run one tick; `forecast=False` only advances the state (catching up).
 
         `cooling_w` is the heat an active cooler (the chiller) took out of the pack over the
-        tick (W): the estimator's model removes it, so its temperature and learned factors
+        tick (W); None: the sample's `cooling_w` input (0 where it is not mapped or is
+        stale). The estimator's model removes it, so its temperature and learned factors
         stay right. The forecasts leave it out: they say what the pack does if the cooler
         stops, which is what the advisor sizes its cooling power against (crediting
         what the cooler's coolant still delivers, `PrecoolSettings.cooler_tau_s`).
@@ -130,6 +140,10 @@ class Pipeline:
         if not sample.valid.any():
             self.counters.stale_ticks += 1
         x = self.inputs(sample, dt_s)
+        if cooling_w is None:
+            cooling_w = x.cooling_w
+        else:
+            x = replace(x, cooling_w=float(cooling_w))
         est = self.estimator.step(
             dt_s,
             x.current_a,
