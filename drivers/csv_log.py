@@ -18,14 +18,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from packtherm.models.protocols.hppc_log import HPPC_COLUMNS
-from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import OPTIONAL_INPUTS, VEHICLE_INPUTS
 
 # time, the speed and the acceleration worked out from it, then the other vehicle inputs
 DRIVE_COLUMNS = (
     "time_s",
     "speed_kmh",
     "accel_mps2",
-    *(name for name in VEHICLE_INPUTS if name not in ("speed_kmh", "cooling_w")),
+    *(name for name in VEHICLE_INPUTS if name != "speed_kmh" and name not in OPTIONAL_INPUTS),
 )
 
 # Optional text columns a drive log may carry after DRIVE_COLUMNS (`packtherm simulate`

@@ -23,3 +23,6 @@ VEHICLE_INPUTS = (
     "ambient_c",
     "cooling_w",
 )
+COOLING_INPUT = "cooling_w"
+# inputs a vehicle may leave out (0 then, and not reported missing); no drive-log column
+OPTIONAL_INPUTS = (COOLING_INPUT,)

@@ -42,7 +42,7 @@ from packtherm.drivers.zenoh_session import MODES, ZenohSettings
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.document import Fields, nearest
 from packtherm.models.forecast.precool import PrecoolSettings
-from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import OPTIONAL_INPUTS, VEHICLE_INPUTS
 from packtherm.service.environment import OTHER_ENV
 
 ENV_PREFIX = "PACKTHERM_"
@@ -102,7 +102,7 @@ class ServiceConfig:
         optional `cooling_w`: a vehicle without an active cooler sends none, and 0 is right)."""
         out = {}
         for name in VEHICLE_INPUTS:
-            if name in self.can.signals or name == "cooling_w":
+            if name in self.can.signals or name in OPTIONAL_INPUTS:
                 continue
             if name in self.input_constants:
                 out[name] = f"constant {self.input_constants[name]:g}"

@@ -28,12 +28,11 @@ from packtherm.models.forecast.precool import Advice, PrecoolAdvisor
 from packtherm.models.numbers import json_number
 from packtherm.models.style.tracker import StyleTracker
 from packtherm.models.units import KELVIN, accel_from_speed_mps2
-from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import COOLING_INPUT, OPTIONAL_INPUTS, VEHICLE_INPUTS
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.sampler import CURRENT, Sample
 
 _INDEX = {name: k for k, name in enumerate(VEHICLE_INPUTS)}
-COOLING = "cooling_w"
 
 
 @dataclass(frozen=True)
@@ -86,7 +85,8 @@ class Pipeline:
         self.cell = cell
         self.excursions = GridExcursions(cell)  # where the estimate left the parameter grid
         self._constants = dict(config.input_constants)
-        self._cooling_mapped = COOLING in config.can.signals
+        # an optional input the vehicle does not send is none, not stale
+        self._not_sent = {n for n in OPTIONAL_INPUTS if n not in config.can.signals}
         self._prev_speed_kmh = math.nan
         self._tick = 0
 
@@ -97,7 +97,7 @@ class Pipeline:
         v = np.asarray(sample.value, dtype=float).tolist()  # Python floats, in one call
         for name, k in _INDEX.items():
             if v[k] != v[k]:
-                if name != COOLING or self._cooling_mapped:  # an unmapped cooler is none
+                if name not in self._not_sent:
                     self.counters.inputs_stale[name] += 1
                 if name in self._constants:
                     v[k] = self._constants[name]
@@ -115,7 +115,7 @@ class Pipeline:
             soc_pct=v[_INDEX["soc_pct"]],
             temp_c=v[_INDEX["temp_c"]],
             ambient_c=v[_INDEX["ambient_c"]],
-            cooling_w=cooling if (cooling := v[_INDEX[COOLING]]) == cooling else 0.0,
+            cooling_w=cooling if (cooling := v[_INDEX[COOLING_INPUT]]) == cooling else 0.0,
         )
 
     def tick(
