@@ -7,7 +7,8 @@ recovers from the cache or counts (`missed`) samples it missed (heartbeats and s
 numbers). Payloads arrive as decoded JSON on a queue; one that is not JSON is counted,
 not raised.
 
-Liveliness is followed by a liveliness subscriber with history (the tokens already up are
+With `follow_liveliness` (the dashboard), liveliness is followed by a liveliness subscriber
+with history (the tokens already up are
 reported on joining, then each one that appears or goes), not by polling: a poll whose
 reply is late under load would report a running service as gone.
 """
@@ -34,8 +35,15 @@ class Received:
 class ZenohSubscriber:
     """Payloads of `vehicle/{vehicle}/bms/thermal/{kind}` on `self.queue` (context manager)."""
 
-    def __init__(self, settings: ZenohSettings, vehicle: str = "*", kinds: str = "*") -> None:
+    def __init__(
+        self,
+        settings: ZenohSettings,
+        vehicle: str = "*",
+        kinds: str = "*",
+        follow_liveliness: bool = False,
+    ) -> None:
         self.settings = settings
+        self.follow_liveliness = follow_liveliness
         self.key = f"{ROOT.format(vehicle_id=vehicle)}/{kinds}"
         self.alive_key = f"{ROOT.format(vehicle_id=vehicle)}/alive"
         self.queue: queue.Queue[Received] = queue.Queue()
@@ -60,9 +68,10 @@ class ZenohSubscriber:
             subscriber_detection=True,
         )
         self._sub.sample_miss_listener(self._on_miss)
-        self._alive_sub = self._session.liveliness().declare_subscriber(
-            self.alive_key, self._on_token, history=True
-        )
+        if self.follow_liveliness:
+            self._alive_sub = self._session.liveliness().declare_subscriber(
+                self.alive_key, self._on_token, history=True
+            )
         return self
 
     def _on_sample(self, sample: Any) -> None:
@@ -86,8 +95,8 @@ class ZenohSubscriber:
             self._tokens[str(sample.key_expr)] = sample.kind == SampleKind.PUT
 
     def liveliness(self) -> dict[str, bool]:
-        """Liveliness keys seen since joining: True while the token is up, False once it went
-        (a service never seen is absent: unknown, not gone)."""
+        """Liveliness keys seen since joining (`follow_liveliness`): True while the token is
+        up, False once it went (a service never seen is absent: unknown, not gone)."""
         with self._tokens_lock:
             return dict(self._tokens)
 

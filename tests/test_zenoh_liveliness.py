@@ -29,7 +29,9 @@ def test_tokens_up_before_and_after_joining_and_one_that_goes():
     service = open_session(ZenohSettings(listen=(endpoint,)))
     try:
         early = service.liveliness().declare_token(alive_key("bus-early"))
-        with ZenohSubscriber(ZenohSettings(connect=(endpoint,), listen=())) as sub:
+        with ZenohSubscriber(
+            ZenohSettings(connect=(endpoint,), listen=()), follow_liveliness=True
+        ) as sub:
             _until("the token up before joining", lambda: alive_by_id(sub.liveliness()))
             late = service.liveliness().declare_token(alive_key("bus-late"))
             _until("the later token", lambda: "bus-late" in alive_by_id(sub.liveliness()))

@@ -75,7 +75,7 @@ def run(args: argparse.Namespace) -> int:
 
     fleet = Fleet()
     try:
-        with ZenohSubscriber(settings, "*", "**") as sub:
+        with ZenohSubscriber(settings, "*", "**", follow_liveliness=True) as sub:
             pump = Pump(sub, fleet).start()
             try:
                 asyncio.run(serve(fleet, host, port, args))
