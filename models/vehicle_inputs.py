@@ -7,8 +7,15 @@ comes from the frames' clock.
 `cooling_w` is the one input a vehicle may leave out without losing anything the models
 need: the heat its active cooler (the chiller's coolant) takes out of the pack, W for the
 whole pack, >= 0. Mapped, the estimator's model removes it each tick (its temperature and
-learned factors stay right while the chiller runs); unmapped, or stale, it is 0. Drive
-logs (`DRIVE_COLUMNS`) do not carry it.
+learned factors stay right while the chiller runs); unmapped, or stale, it is 0.
+
+`PLAN_INPUTS` announce a charge the vehicle's timetable knows is coming (its route
+computer or the depot, sent at 1 Hz while a charge is announced): in how many seconds it
+starts (negative once it has), how long it lasts, and its pack current (negative). The
+forecasts heat at its rate over the seconds of it they cover (`ChargePlan`). Not sending
+them means no charge is announced: they are never stale.
+
+Drive logs (`DRIVE_COLUMNS`) carry none of the optional inputs.
 """
 
 from __future__ import annotations
@@ -22,7 +29,11 @@ VEHICLE_INPUTS = (
     "temp_c",
     "ambient_c",
     "cooling_w",
+    "charge_in_s",
+    "charge_duration_s",
+    "charge_current_a",
 )
 COOLING_INPUT = "cooling_w"
-# inputs a vehicle may leave out (0 then, and not reported missing); no drive-log column
-OPTIONAL_INPUTS = (COOLING_INPUT,)
+PLAN_INPUTS = ("charge_in_s", "charge_duration_s", "charge_current_a")
+# inputs a vehicle may leave out (not reported missing); no drive-log column
+OPTIONAL_INPUTS = (COOLING_INPUT, *PLAN_INPUTS)

@@ -23,7 +23,7 @@ from packtherm.drivers.signal_map import (
     load_can_config,
     parse_can_config,
 )
-from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import OPTIONAL_INPUTS, VEHICLE_INPUTS
 from packtherm.service.onboard.sampler import Sampler, ingest
 
 
@@ -290,7 +290,8 @@ def test_config_passes_unknown_can_keys_to_python_can_and_resolves_the_dbc():
     config = load_can_config(FOREIGN_CONFIG)
     assert config.bus_options == {"bitrate": 250000}
     assert config.dbc_path == (FOREIGN_CONFIG.parent / "foreign.dbc").resolve()
-    assert list(config.signals) == [n for n in VEHICLE_INPUTS if n != "cooling_w"]  # no chiller
+    # no chiller, no timetable
+    assert list(config.signals) == [n for n in VEHICLE_INPUTS if n not in OPTIONAL_INPUTS]
 
 
 def test_bad_yaml_and_bad_dbc_are_one_line_errors(tmp_path):

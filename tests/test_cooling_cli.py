@@ -45,6 +45,44 @@ def test_cooling_json_follows_its_schema_and_the_plot_is_written(tmp_path, capsy
     assert "short: thermostat" in capsys.readouterr().out
 
 
+def _drive_ending_in_a_charge(tmp_path: Path, drive_s: int = 360, charge_s: int = 240) -> Path:
+    """The bundled drive's first `drive_s`, then a 3C terminus charge (-300 A) standing still."""
+    lines = bundled("logs/bus-route-aggressive-25c.drive.csv").read_text().splitlines()
+    head, rows = lines[0], [r.split(",") for r in lines[1 : drive_s + 2]]
+    last = rows[-1]
+    for k in range(1, charge_s + 1):
+        row = list(last)
+        row[0] = f"{float(last[0]) + k:.3f}"
+        row[1:5] = ["0.000", "0.0000", "0.00", "-300.000"]
+        rows.append(row)
+    out = tmp_path / "charge.csv"
+    out.write_text("\n".join([head, *(",".join(r) for r in rows)]) + "\n")
+    return out
+
+
+def test_a_timetabled_charge_lets_precool_cool_before_it(tmp_path):
+    """Told of the charge 120 s ahead, precool starts the chiller earlier and keeps the
+    pack lower through the charge than without the notice (a deterministic run: the
+    sensor's noise is seeded)."""
+    drive = _drive_ending_in_a_charge(tmp_path)
+    runs = {}
+    for notice in (0, 120):
+        out = tmp_path / f"notice-{notice}"
+        argv = ["cooling-sim", str(drive), "--pack", "160S5P", "--ambient-c", "35",
+                "--start-c", "32.5", "--limit-c", "35", "--chiller-kw", "8",
+                "--controllers", "precool", "--charge-notice-s", str(notice), "--out", str(out)]  # fmt: skip
+        assert main(argv) == 0
+        doc = json.loads((out / "cooling.json").read_text())
+        jsonschema.validate(doc, SCHEMA)
+        assert doc["charge_notice_s"] == notice
+        runs[notice] = doc["drives"][0]["controllers"]["precool"]
+    told, blind = runs[120], runs[0]
+    assert told["start_list"] and blind["start_list"]
+    assert told["start_list"][0]["time_s"] < blind["start_list"][0]["time_s"]
+    assert told["peak_c"] < blind["peak_c"]
+    assert told["kelvin_minutes_above_limit"] <= blind["kelvin_minutes_above_limit"]
+
+
 @pytest.mark.parametrize(
     ("args", "message"),
     [
@@ -54,6 +92,7 @@ def test_cooling_json_follows_its_schema_and_the_plot_is_written(tmp_path, capsy
         (["--plant-cell", "/no/cell.yaml"], "no such file: /no/cell.yaml"),
         (["--set", "sigma_margin"], "--set must look like section.key=value"),
         (["--sensor-lag-s", "-1"], "--sensor-lag-s must be within 0..600"),
+        (["--charge-notice-s", "-5"], "--charge-notice-s must be within 0..3600"),
         (["--set", "precool.sigma_margin=-1"], "precool.sigma_margin"),
     ],
 )
@@ -99,8 +138,8 @@ def test_precool_runs_the_services_pipeline_told_the_chillers_cooling(monkeypatc
     seen: list[tuple[float, float]] = []
     real_tick = Pipeline.tick
 
-    def spy(self, sample, dt_s=1.0, forecast=True, cooling_w=0.0):
-        result = real_tick(self, sample, dt_s, forecast, cooling_w)
+    def spy(self, sample, dt_s=1.0, forecast=True, cooling_w=0.0, plan=None):
+        result = real_tick(self, sample, dt_s, forecast, cooling_w, plan)
         asked = result.advice.cooling_power_w if result.advice is not None else 0.0
         seen.append((cooling_w, asked))
         return result

@@ -22,12 +22,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from packtherm.models.cell.params import CellParameters
-from packtherm.models.cell.tecm import PackLayout, TecmState
+from packtherm.models.cell.tecm import PackLayout, Tecm, TecmState
 from packtherm.models.style.tracker import StyleState
 from packtherm.models.units import KELVIN
 
 from . import baselines
 from .channels import CHANNELS, I_AMBIENT, I_CURRENT, I_SOC, FeatureContext, feature_matrix
+from .charge_plan import ChargePlan
 from .closed_loop import run_one
 from .history import I_TEMP, InputHistory
 from .network import NarxModel, regressors
@@ -117,6 +118,7 @@ class Forecaster:
         self._tecm = (
             baselines.TecmForward(cell, pack, cooling_w_per_k) if model == "tecm-forward" else None
         )
+        self._plan_tecm = Tecm(cell, pack, cooling_w_per_k)  # a planned charge's heat
         # a heat-form NARX and TECM-forward hold heat-average's mean heat: no replays needed
         heat_only = model == "tecm-forward" or (
             isinstance(model, NarxModel) and model.spec.form == "heat"
@@ -156,13 +158,18 @@ class Forecaster:
         oracle: NDArray[np.float64] | None = None,
         tecm_state: TecmState | None = None,
         factors: HeatFactors | None = None,
+        plan: ChargePlan | None = None,
+        plan_heat_gain: float = 1.0,
     ) -> Forecast:
         """Forecast the next `horizon_s` seconds from `temp_now_c` (degC) under `scenario`.
 
         `style` is the live style tracker's snapshot (aggressive scenario), `oracle` the
         true future raw block (H, len(CHANNELS)) for evaluation, `tecm_state` the TECM
         state now (TECM-forward; `needs_tecm_state`), `factors` what the estimator learned
-        of the cell (a heat-form NARX only; the others ignore it).
+        of the cell (a heat-form NARX only; the others ignore it), `plan` a charge the
+        vehicle's schedule announces (the heat-form NARX's heat-average scenario heats at
+        its rate over the steps it covers, the cell file's heat for it times
+        `plan_heat_gain`; the others ignore it).
         """
         t0 = time.perf_counter()
         if len(history) == 0:
@@ -186,7 +193,9 @@ class Forecaster:
             except ScenarioError as exc:
                 raise ForecastError(str(exc)) from None
             if isinstance(self.model, NarxModel):
-                out = self._narx(self.model, sc, raw, temps, temp_now_c, factors)
+                out = self._narx(
+                    self.model, sc, raw, temps, temp_now_c, factors, plan, plan_heat_gain
+                )
             else:
                 out = self._tecm_forward(sc, raw, temps, temp_now_c, tecm_state)
         k = int(out.argmax())
@@ -221,6 +230,8 @@ class Forecaster:
         temps: NDArray[np.float64],
         temp_now_c: float,
         factors: HeatFactors | None = None,
+        plan: ChargePlan | None = None,
+        plan_heat_gain: float = 1.0,
     ) -> NDArray[np.float64]:
         spec = model.spec
         h = sc.members.shape[1]
@@ -235,9 +246,14 @@ class Forecaster:
         amb_now = raw[-1, I_AMBIENT]
         if spec.form == "heat" and sc.mean_heat_window_s:
             heat = self.narx_window_heat_w(model, raw, temps, sc.mean_heat_window_s, sc.heat_mask)
+            heat_w = np.full(h, heat)
+            if plan is not None and (charging := plan.steps(h)).any():
+                soc_now = float(raw[-1, I_SOC])
+                plan_w = self.planned_charge_heat_w(soc_now, temp_now_c, plan)
+                heat_w[charging] = plan_w * plan_heat_gain / gain  # integrate_heat applies gain
             return integrate_heat(
                 temp_now_c,
-                np.full(h, heat),
+                heat_w,
                 np.full(h, amb_now),
                 cooling,
                 spec.thermal_mass_j_per_k,  # type: ignore[arg-type]
@@ -251,6 +267,18 @@ class Forecaster:
             x_ext = feature_matrix(spec.inputs, np.concatenate([past, member]), self.ctx)
             runs.append(run_one(model, x_ext, t_past, a_past, member[:, I_AMBIENT], cooling, gain))
         return runs[0] if len(runs) == 1 else np.mean(runs, axis=0)
+
+    def planned_charge_heat_w(self, soc: float, temp_now_c: float, plan: ChargePlan) -> float:
+        """The cell file's heat (W per cell) while `plan`'s charge runs: one TECM step at its
+        current, the RC branches settled to it, at the SOC and temperature of now.
+
+        The cell file, not the NARX: a charge held at a terminus lies outside the driving the
+        network learned from, while the TECM's Bernardi heat holds for any current."""
+        i_cell = plan.current_a / self.pack.parallel
+        r = self.cell.rc_at(soc, temp_now_c, abs(i_cell))[0]
+        temp_k = temp_now_c + KELVIN
+        settled = TecmState(soc, i_cell * r[1], i_cell * r[2], temp_k, i_cell)
+        return self._plan_tecm.step(settled, i_cell, 1.0, temp_k).heat_w
 
     def narx_window_heat_w(
         self,

@@ -65,6 +65,10 @@ def configure(p: argparse.ArgumentParser) -> None:
                    f"{VEHICLE_SENSOR.noise_k:g} K noise)")  # fmt: skip
     p.add_argument("--sensor-noise-k", type=float, default=VEHICLE_SENSOR.noise_k,
                    help=f"its noise before the quantisation, K (default {VEHICLE_SENSOR.noise_k:g})")  # fmt: skip
+    p.add_argument("--charge-notice-s", type=float, default=0.0,
+                   help="tell precool each charge of the drive (standing still, charging, "
+                   ">= 60 s) this many seconds before it starts, as a timetable would "
+                   "(a ChargePlan each tick; default 0: never)")  # fmt: skip
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="a setting of the service's configuration for precool, dotted as in "
                    "its file (e.g. precool.sigma_margin=3, forecast.advice_scenario=aggressive); "
@@ -94,7 +98,11 @@ def _check(args: argparse.Namespace) -> tuple[PackLayout, tuple[str, ...]]:
         raise UserError(
             f"--passive-w-per-k must be within 0..100 W/K, got {args.passive_w_per_k:g}"
         )
-    for flag, top in (("sensor_lag_s", 600.0), ("sensor_noise_k", 5.0)):
+    for flag, top in (
+        ("sensor_lag_s", 600.0),
+        ("sensor_noise_k", 5.0),
+        ("charge_notice_s", 3600.0),
+    ):
         v = getattr(args, flag)
         if not (math.isfinite(v) and 0.0 <= v <= top):
             raise UserError(f"--{flag.replace('_', '-')} must be within 0..{top:g}, got {v:g}")
@@ -152,7 +160,11 @@ def run(args: argparse.Namespace) -> int:
     if "precool" in names:  # a setting the service refuses: said before any drive runs
         precool_config(pack, args.passive_w_per_k, args.limit_c, chiller, sensor, settings)
     setup = CoolingSetup(
-        Tecm(cell, pack, args.passive_w_per_k), chiller, sensor, service_settings=settings
+        Tecm(cell, pack, args.passive_w_per_k),
+        chiller,
+        sensor,
+        service_settings=settings,
+        charge_notice_s=args.charge_notice_s,
     )
     drives: list[dict[str, Any]] = []
     for path in args.drives:
@@ -184,6 +196,7 @@ def run(args: argparse.Namespace) -> int:
         "start_c": args.start_c,
         "limit_c": args.limit_c,
         "service_settings": settings,
+        "charge_notice_s": args.charge_notice_s,
         "drives": drives,
     }
     (out / "cooling.json").write_text(json.dumps(doc, indent=1) + "\n")

@@ -18,7 +18,7 @@ do without the chiller, and how much cooling keeps it under the limit.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -29,6 +29,7 @@ from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.cooling.chiller import ChillerSpec
 from packtherm.models.cooling.loop import Observation
 from packtherm.models.estimation.replay import SensorSpec
+from packtherm.models.forecast.charge_plan import ChargeWindow
 from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
 from packtherm.service.errors import UserError
 from packtherm.service.onboard.config import ConfigError, ServiceConfig, load_config
@@ -78,32 +79,38 @@ class PrecoolController:
 
     name = "precool"
 
-    def __init__(self, config: ServiceConfig) -> None:
+    def __init__(
+        self, config: ServiceConfig, charges: Sequence[ChargeWindow] = (), notice_s: float = 0.0
+    ) -> None:
+        """`charges` are the drive's timetabled charges, each told to the pipeline as a
+        `ChargePlan` from `notice_s` before it starts (none if `notice_s` is 0)."""
         cell = load_cell_parameters(config.cell_path)
+        self.charges = tuple(charges) if notice_s > 0.0 else ()
+        self.notice_s = notice_s
         self.pipeline = Pipeline(config, cell, load_model(config.model_path))
         self.leads_s: dict[int, float | None] = {}  # sample of each start -> crossing_in_s
         self._last_time_s: float | None = None
         self._asked = False
 
     def command_w(self, obs: Observation) -> float:
-        value = np.empty(_N)
-        for j, name in enumerate(VEHICLE_INPUTS):
-            value[j] = {
-                "speed_kmh": obs.speed_kmh,
-                "accel_pedal_pct": obs.pedal_pct,
-                "current_a": obs.current_a,
-                "voltage_v": obs.voltage_v,
-                "soc_pct": obs.soc_pct,
-                "temp_c": obs.temp_reading_c,
-                "ambient_c": obs.ambient_c,
-                "cooling_w": math.nan,  # told to the pipeline as the plant's figure, below
-            }[name]
+        seen = {
+            "speed_kmh": obs.speed_kmh,
+            "accel_pedal_pct": obs.pedal_pct,
+            "current_a": obs.current_a,
+            "voltage_v": obs.voltage_v,
+            "soc_pct": obs.soc_pct,
+            "temp_c": obs.temp_reading_c,
+            "ambient_c": obs.ambient_c,
+        }
+        # the chiller's cooling and the charge plan are told to the pipeline below
+        value = np.array([seen.get(name, math.nan) for name in VEHICLE_INPUTS])
         sample = Sample(
             obs.time_s, obs.k, value, np.zeros(_N), np.isfinite(value), obs.current_rms_a
         )
         dt = 1.0 if self._last_time_s is None else obs.time_s - self._last_time_s
         self._last_time_s = obs.time_s
-        advice = self.pipeline.tick(sample, dt, cooling_w=obs.delivered_w).advice
+        plan = next((p for w in self.charges if (p := w.plan_at(obs.time_s, self.notice_s))), None)
+        advice = self.pipeline.tick(sample, dt, cooling_w=obs.delivered_w, plan=plan).advice
         command = advice.cooling_power_w if advice is not None else 0.0
         if command > 0.0 and not self._asked:
             self.leads_s[obs.k] = None if advice is None else advice.crossing_in_s

@@ -27,6 +27,7 @@ from packtherm.models.cooling.metrics import judge_starts, score
 from packtherm.models.cooling.oracle import oracle_schedule
 from packtherm.models.cooling.thermostat import Thermostat
 from packtherm.models.estimation.replay import SensorSpec
+from packtherm.models.forecast.charge_plan import charge_windows
 from packtherm.models.numbers import json_number
 from packtherm.service.offline.cooling_precool import PrecoolController, precool_config
 
@@ -43,6 +44,7 @@ class CoolingSetup:
     thermostat_hysteresis_k: float = 2.0  # two steps of a 1 degC reading: one would flicker
     horizon_s: int = 120  # the forecast's, for judging starts
     service_settings: Mapping[str, Any] = field(default_factory=dict)  # dotted config keys
+    charge_notice_s: float = 0.0  # precool is told each timetabled charge this early (0: never)
 
 
 def run_drive_controllers(
@@ -72,7 +74,8 @@ def run_drive_controllers(
                     setup.plant.pack, setup.plant.cooling_w_per_k, case.limit_c,
                     setup.chiller, setup.sensor, setup.service_settings,
                 )  # fmt: skip
-                ctrl = PrecoolController(config)
+                charges = charge_windows(load.time_s, load.speed_kmh, load.current_a)
+                ctrl = PrecoolController(config, charges, setup.charge_notice_s)
             trace = run_closed_loop(setup.plant, setup.chiller, load, case, ctrl, setup.sensor)
             if isinstance(ctrl, PrecoolController):
                 leads = ctrl.leads_s

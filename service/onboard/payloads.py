@@ -13,6 +13,7 @@ from typing import Any
 
 from packtherm.models.estimation import Estimate
 from packtherm.models.forecast import Forecast
+from packtherm.models.forecast.charge_plan import ChargePlan
 from packtherm.models.forecast.precool import Advice
 from packtherm.models.numbers import json_number
 from packtherm.service.onboard.pipeline import TickInputs
@@ -65,7 +66,9 @@ def forecast_payload(
     tick: int,
     temp_now_c: float,
     forecasts: Mapping[str, Forecast],
+    plan: ChargePlan | None = None,
 ) -> dict[str, Any]:
+    """`plan`: the announced charge the forecasts include (null if none)."""
     items = []
     for scenario, f in forecasts.items():
         items.append(
@@ -84,6 +87,13 @@ def forecast_payload(
         "step_s": 1,
         "horizon_s": horizon,
         "scenarios": items,
+        "charge_plan": None
+        if plan is None
+        else {
+            "start_in_s": round(plan.start_in_s, 1),
+            "duration_s": round(plan.duration_s, 1),
+            "current_a": round(plan.current_a, 2),
+        },
     }
 
 

@@ -24,11 +24,18 @@ from packtherm.models.cell.params import CellParameters
 from packtherm.models.cell.tecm import Tecm, TecmState
 from packtherm.models.estimation import Estimate, Estimator, EstimatorConfig
 from packtherm.models.forecast import Forecast, Forecaster, ForecastError, InputHistory, NarxModel
+from packtherm.models.forecast.charge_plan import ChargePlan, ChargePlanError
+from packtherm.models.forecast.forecaster import HeatFactors
 from packtherm.models.forecast.precool import Advice, PrecoolAdvisor
 from packtherm.models.numbers import json_number
 from packtherm.models.style.tracker import StyleTracker
 from packtherm.models.units import KELVIN, accel_from_speed_mps2
-from packtherm.models.vehicle_inputs import COOLING_INPUT, OPTIONAL_INPUTS, VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import (
+    COOLING_INPUT,
+    OPTIONAL_INPUTS,
+    PLAN_INPUTS,
+    VEHICLE_INPUTS,
+)
 from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.sampler import CURRENT, Sample
 
@@ -49,6 +56,7 @@ class TickInputs:
     temp_c: float
     ambient_c: float
     cooling_w: float = 0.0  # the active cooler's heat removal, W for the pack (0: none known)
+    plan: ChargePlan | None = None  # the charge the vehicle announces (None: none)
 
 
 @dataclass(frozen=True)
@@ -66,7 +74,12 @@ class PipelineCounters:
     ticks: int = 0
     stale_ticks: int = 0  # ticks with no valid input at all
     forecast_errors: int = 0
-    inputs_stale: dict[str, int] = field(default_factory=lambda: dict.fromkeys(VEHICLE_INPUTS, 0))
+    inputs_stale: dict[str, int] = field(
+        default_factory=lambda: {n: 0 for n in VEHICLE_INPUTS if n not in PLAN_INPUTS}
+    )
+    plan_ticks: int = 0  # ticks with an announced charge
+    plans_rejected: int = 0  # ticks whose announced charge could not be one
+    last_plan_error: str = ""
 
 
 class Pipeline:
@@ -85,8 +98,10 @@ class Pipeline:
         self.cell = cell
         self.excursions = GridExcursions(cell)  # where the estimate left the parameter grid
         self._constants = dict(config.input_constants)
-        # an optional input the vehicle does not send is none, not stale
+        # an optional input the vehicle does not send is none, not stale; nor is a charge
+        # plan nobody announces
         self._not_sent = {n for n in OPTIONAL_INPUTS if n not in config.can.signals}
+        self._not_sent.update(PLAN_INPUTS)
         self._prev_speed_kmh = math.nan
         self._tick = 0
 
@@ -116,7 +131,22 @@ class Pipeline:
             temp_c=v[_INDEX["temp_c"]],
             ambient_c=v[_INDEX["ambient_c"]],
             cooling_w=cooling if (cooling := v[_INDEX[COOLING_INPUT]]) == cooling else 0.0,
+            plan=self._plan(*(v[_INDEX[n]] for n in PLAN_INPUTS)),
         )
+
+    def _plan(self, start_in_s: float, duration_s: float, current_a: float) -> ChargePlan | None:
+        """The announced charge, if one is (its start sent); one that cannot be a charge is
+        counted and dropped."""
+        if start_in_s != start_in_s:
+            return None
+        try:
+            plan = ChargePlan(start_in_s, duration_s, current_a)
+        except ChargePlanError as exc:
+            self.counters.plans_rejected += 1
+            self.counters.last_plan_error = str(exc)
+            return None
+        self.counters.plan_ticks += 1
+        return plan
 
     def tick(
         self,
@@ -124,6 +154,7 @@ class Pipeline:
         dt_s: float = 1.0,
         forecast: bool = True,
         cooling_w: float | None = None,
+        plan: ChargePlan | None = None,
     ) -> TickResult:
         """Run one tick; `forecast=False` only advances the state (catching up).
 
@@ -133,6 +164,9 @@ class Pipeline:
         stay right. The forecasts leave it out: they say what the pack does if the cooler
         stops, which is what the advisor sizes its cooling power against (crediting
         what the cooler's coolant still delivers, `PrecoolSettings.cooler_tau_s`).
+        `plan` is a charge the vehicle's timetable announces (`ChargePlan`, relative to
+        this tick); None: the sample's plan inputs (none where they are not sent). The
+        forecasts heat at its rate over the seconds of it they cover.
         """
         t0 = time.perf_counter()
         self._tick += 1
@@ -144,6 +178,10 @@ class Pipeline:
             cooling_w = x.cooling_w
         else:
             x = replace(x, cooling_w=float(cooling_w))
+        if plan is None:
+            plan = x.plan
+        else:
+            x = replace(x, plan=plan)
         est = self.estimator.step(
             dt_s,
             x.current_a,
@@ -172,7 +210,8 @@ class Pipeline:
                 try:
                     forecasts[scenario] = self.forecaster.forecast(
                         self.history, est.temp_c, scenario, self.config.horizon_s,
-                        style=style, tecm_state=state,
+                        style=style, tecm_state=state, plan=plan,
+                        plan_heat_gain=self._plan_heat_gain(est),
                     )  # fmt: skip
                 except ForecastError:
                     self.counters.forecast_errors += 1
@@ -186,6 +225,12 @@ class Pipeline:
                     cooling_w,
                 )
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
+
+    def _plan_heat_gain(self, est: Estimate) -> float:
+        """What the estimator learned of this cell's heat against the cell file (its heat
+        factor times its resistance factor: a charge's heat is mostly I^2 R), for the cell
+        file's heat of a planned charge."""
+        return HeatFactors.of(est.r_scale, est.heat_scale, est.cooling_scale).heat_gain
 
     def _tecm_state(self, pack_current_a: float) -> TecmState:
         """The estimator's TECM state now, for a forecaster that steps the TECM forward."""
@@ -213,6 +258,11 @@ class Pipeline:
                 "counters": dict(self.estimator.counters),
             },
             "forecast_errors": self.counters.forecast_errors,
+            "charge_plans": {
+                "ticks": self.counters.plan_ticks,
+                "rejected": self.counters.plans_rejected,
+                "last_error": self.counters.last_plan_error or None,
+            },
             **self.advisor.counters(),
             "grid_excursions": self.excursions.to_dict(),
         }

@@ -48,7 +48,7 @@ from packtherm.drivers.can_decode import Decoder, load_dbc
 from packtherm.drivers.cell_file import load_cell_parameters
 from packtherm.drivers.log_source import LogSource
 from packtherm.drivers.model_file import load_model
-from packtherm.models.vehicle_inputs import VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import PLAN_INPUTS, VEHICLE_INPUTS
 from packtherm.service.onboard import payloads
 from packtherm.service.onboard.clock import StampWatch, SteadyTime
 from packtherm.service.onboard.config import ServiceConfig
@@ -341,7 +341,9 @@ class Runner:
         if r.forecasts:
             self._put(
                 "forecast",
-                payloads.forecast_payload(vid, now, tick, r.estimate.temp_c, r.forecasts),
+                payloads.forecast_payload(
+                    vid, now, tick, r.estimate.temp_c, r.forecasts, r.inputs.plan
+                ),
             )
         if r.advice is not None:
             self._put(
@@ -384,7 +386,9 @@ class Runner:
     def health(self) -> dict[str, Any]:
         """The health payload's body: each part's own counters, and the loop's."""
         stale_now = [
-            n for n in VEHICLE_INPUTS if n in self.config.can.signals and not self._valid.get(n)
+            n
+            for n in VEHICLE_INPUTS
+            if n in self.config.can.signals and not self._valid.get(n) and n not in PLAN_INPUTS
         ]
         source = self._source.counters() if self._source is not None else {}
         counters = getattr(self.sink, "counters", None)
