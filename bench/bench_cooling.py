@@ -39,12 +39,15 @@ from results_sections.cooling import markdown  # noqa: E402  (docs/cooling.md's 
 VEHICLE = ROOT / "deploy/vehicles/city-bus-160s5p.yaml"
 # (ambient degC, seed, charge C-rate)
 DRIVES = [(35, 11, 2), (35, 12, 3), (40, 13, 2), (40, 14, 3), (45, 15, 2), (45, 16, 3)]
-# (chiller cooling kW, the service's settings for precool, the sensor's lag s and noise K):
-# its defaults at the top and the bottom of the 5-10 kW range, at 5 kW with a 0.5 K reserve
-# (the advice's limit 34.5), and at 8 kW with the estimator bench's realistic sensor
-CASES: list[tuple[float, dict[str, Any], float, float]] = [
-    (8.0, {}, 0.0, 0.02), (5.0, {}, 0.0, 0.02), (5.0, {"precool.limit_c": 34.5}, 0.0, 0.02),
-    (8.0, {}, 20.0, 0.1),
+# (chiller cooling kW, the service's settings for precool, the sensor's lag s and noise K,
+# how long before each terminus charge precool is told of it, s): its defaults at the top
+# and the bottom of the 5-10 kW range, at 5 kW with a 0.5 K reserve (the advice's limit
+# 34.5), at 8 kW with the estimator bench's realistic sensor; then both sizes on the
+# defaults with each charge announced 300 s ahead, as a city bus's timetable knows it
+CASES: list[tuple[float, dict[str, Any], float, float, float]] = [
+    (8.0, {}, 0.0, 0.02, 0.0), (5.0, {}, 0.0, 0.02, 0.0),
+    (5.0, {"precool.limit_c": 34.5}, 0.0, 0.02, 0.0), (8.0, {}, 20.0, 0.1, 0.0),
+    (8.0, {}, 0.0, 0.02, 300.0), (5.0, {}, 0.0, 0.02, 300.0),
 ]  # fmt: skip
 TARGETS = {"vs_thermostat_kmin": (0.5, 0.05), "vs_thermostat_energy": 1.1,
            "vs_oracle_kmin": (1.25, 0.1)}  # fmt: skip
@@ -95,18 +98,21 @@ def judge(c: dict[str, dict[str, Any]], credit_kwh: float | None = None) -> dict
 
 def run_case(
     drives: list[Path], chiller_kw: float, settings: dict[str, Any], lag_s: float,
-    noise_k: float, work: Path,
+    noise_k: float, notice_s: float, work: Path,
 ) -> dict[str, Any]:  # fmt: skip
     from packtherm.service.cli import main
 
     label = f"chiller-{chiller_kw:g}kw" + "".join(f"-{k}={v}" for k, v in settings.items())
     if lag_s or noise_k != 0.02:
         label += f"-sensor-lag{lag_s:g}s-noise{noise_k:g}k"
+    if notice_s:
+        label += f"-charges-announced{notice_s:g}s"
     out = work / label
     sets = [a for k, v in settings.items() for a in ("--set", f"{k}={v}")]
     argv = ["cooling-sim", *map(str, drives), "--pack", "160S5P", "--start-c", "30",
             "--limit-c", "35", "--chiller-kw", str(chiller_kw), *sets, "--sensor-lag-s",
-            str(lag_s), "--sensor-noise-k", str(noise_k), "--out", str(out)]  # fmt: skip
+            str(lag_s), "--sensor-noise-k", str(noise_k), "--charge-notice-s", str(notice_s),
+            "--out", str(out)]  # fmt: skip
     if main(argv) != 0:
         raise SystemExit("cooling-sim failed")
     doc = json.loads((out / "cooling.json").read_text())
@@ -132,6 +138,7 @@ def run_case(
         "case": label,
         "chiller_kw": chiller_kw,
         "service_settings": settings,
+        "charge_notice_s": notice_s,
         "settings": {k: doc[k] for k in ("pack", "plant", "chiller", "sensor", "start_c", "limit_c")},
         "drives": rows,
         "pooled": {"controllers": pool, **judge(pool, sum(credits))},
@@ -149,7 +156,8 @@ def run_case(
 
 def table(case: dict[str, Any]) -> str:
     lines = [f"{case['case']}: chiller {case['chiller_kw']:g} kW cooling (COP "
-             f"{case['settings']['chiller']['cop']:g}), precool settings {case['service_settings'] or 'the defaults'}",
+             f"{case['settings']['chiller']['cop']:g}), precool settings {case['service_settings'] or 'the defaults'}"
+             + (f", charges announced {case['charge_notice_s']:g} s ahead" if case.get("charge_notice_s") else ""),
              f"{'drive':<20} {'K min th/pre/orc':>22} {'kWh th/pre/orc':>20} {'E ratio':>7}  met"
              f"  {'end degC th/pre/orc':>20} {'E ratio end-adj':>15}"]  # fmt: skip
     for r in [*case["drives"], {"drive": "pooled", **case["pooled"]}]:
@@ -189,8 +197,8 @@ def main() -> None:
     drives = make_drives()
     cases = []
     work = drive_dir().parent / "cooling-runs"  # cooling.json and the plots, per chiller size
-    for kw, settings, lag_s, noise_k in CASES:
-        case = run_case(drives, kw, settings, lag_s, noise_k, work)
+    for kw, settings, lag_s, noise_k, notice_s in CASES:
+        case = run_case(drives, kw, settings, lag_s, noise_k, notice_s, work)
         print(table(case), flush=True)
         cases.append(case)
     doc = {"schema": "packtherm.bench-cooling/1", "targets": TARGETS, "cases": cases}

@@ -12,8 +12,8 @@ learned factors stay right while the chiller runs); unmapped, or stale, it is 0.
 `PLAN_INPUTS` announce a charge the vehicle's timetable knows is coming (its route
 computer or the depot, sent at 1 Hz while a charge is announced): in how many seconds it
 starts (negative once it has), how long it lasts, and its pack current (negative). The
-forecasts heat at its rate over the seconds of it they cover (`ChargePlan`). Not sending
-them means no charge is announced: they are never stale.
+heat-average forecast heats at its rate over the seconds of it it covers (`ChargePlan`).
+Not sending them means no charge is announced: they are never stale.
 
 Drive logs (`DRIVE_COLUMNS`) carry none of the optional inputs.
 """

@@ -22,6 +22,11 @@ signals:                      # model input (drive-log column name) -> DBC signa
   ambient_c:       {message: CCU_Ambient, signal: AmbientAirTemp, scale: 1.0, offset: 0.0, min: -40, max: 80, sample: latest}
   # optional: the heat the active cooler's coolant takes out of the pack, W (docs/cooling.md)
   # cooling_w:     {message: TMS_Chiller, signal: ChillerHeatRemoved, min: 0, max: 20000, sample: mean}
+  # optional: a charge the timetable announces, sent at 1 Hz while one is (docs/cooling.md):
+  # its start from now, s (negative once started), its length, s, its pack current, A (< 0)
+  # charge_in_s:       {message: RC_ChargePlan, signal: ChargeIn, min: -3600, max: 3600, sample: latest}
+  # charge_duration_s: {message: RC_ChargePlan, signal: ChargeDuration, min: 0, max: 3600, sample: latest}
+  # charge_current_a:  {message: RC_ChargePlan, signal: ChargeCurrent, min: -3000, max: 0, sample: latest}
 pack:
   layout: 160S20P             # series x parallel cells
   cooling_w_per_k: 0.0        # hA per cell towards ambient/coolant (0: insulated)

@@ -166,7 +166,7 @@ class Pipeline:
         what the cooler's coolant still delivers, `PrecoolSettings.cooler_tau_s`).
         `plan` is a charge the vehicle's timetable announces (`ChargePlan`, relative to
         this tick); None: the sample's plan inputs (none where they are not sent). The
-        forecasts heat at its rate over the seconds of it they cover.
+        heat-average forecast heats at its rate over the seconds of it it covers.
         """
         t0 = time.perf_counter()
         self._tick += 1

@@ -17,10 +17,13 @@ def markdown(doc: Json) -> str:
     for c in doc["cases"]:
         sensor = c["settings"]["sensor"]
         how = ", ".join(f"`{k}: {v}`" for k, v in c["service_settings"].items()) or "defaults"
+        told = c.get("charge_notice_s") or 0
+        told_text = f", each charge announced {told:g} s ahead" if told else ""
         out.append(
-            f"**{c['chiller_kw']:g} kW chiller, precool on the service's {how}, sensor "
-            f"{sensor['step_k']:g} K steps, {sensor['lag_s']:g} s lag, {sensor['noise_k']:g} K "
-            f"noise** ({c['drives_meeting_all']} of {len(c['drives'])} drives meet all three):\n"
+            f"**{c['chiller_kw']:g} kW chiller, precool on the service's {how}{told_text}, "
+            f"sensor {sensor['step_k']:g} K steps, {sensor['lag_s']:g} s lag, "
+            f"{sensor['noise_k']:g} K noise** ({c['drives_meeting_all']} of {len(c['drives'])} "
+            "drives meet all three):\n"
         )
         out.append("| drive | K min thermostat / precool / oracle | kWh thermostat / precool / "
                    "oracle | energy ratio (end-adjusted) | end degC th / pre / orc | met: K min "
@@ -47,18 +50,23 @@ def markdown(doc: Json) -> str:
 
 
 def headline(doc: Json) -> list[Row]:
-    """The first case (the service's defaults): drives on which precool meets all three."""
-    c = doc["cases"][0]
+    """The first case (the service's defaults), and the first with the charges announced:
+    drives on which precool meets all three."""
+    told = next((c for c in doc["cases"] if c.get("charge_notice_s")), None)
+    return [_headline_row(c) for c in (doc["cases"][0], told) if c is not None]
+
+
+def _headline_row(c: Json) -> Row:
     pooled = c["pooled"]["controllers"]
     k = " / ".join(
-        f"{pooled[n]['kelvin_minutes_above_limit']:.2f}"
+        f"{pooled[n]['kelvin_minutes_above_limit']:.3f}"
         for n in ("thermostat", "precool", "oracle")
     )
     n = len(c["drives"])
-    return [
-        (f"closed-loop pre-cooling, {c['chiller_kw']:g} kW chiller, service defaults, {n} hot "
-         "high-load drives: K min above the limit thermostat / precool / oracle (pooled)",
-         f"{k}; precool energy {c['pooled']['energy_ratio_vs_thermostat']}x the thermostat's",
-         "precool <= 0.5x thermostat's K min + 0.05, <= 1.1x its energy, <= 1.25x oracle's + 0.1",
-         f"{c['drives_meeting_all']}/{n} drives, {yes(c['drives_meeting_all'] == n)}"),
-    ]  # fmt: skip
+    told = c.get("charge_notice_s") or 0
+    how = f"each terminus charge announced {told:g} s ahead" if told else "service defaults"
+    return (f"closed-loop pre-cooling, {c['chiller_kw']:g} kW chiller, {how}, {n} hot "
+            "high-load drives: K min above the limit thermostat / precool / oracle (pooled)",
+            f"{k}; precool energy {c['pooled']['energy_ratio_vs_thermostat']}x the thermostat's",
+            "precool <= 0.5x thermostat's K min + 0.05, <= 1.1x its energy, <= 1.25x oracle's + 0.1",
+            f"{c['drives_meeting_all']}/{n} drives, {yes(c['drives_meeting_all'] == n)}")  # fmt: skip
