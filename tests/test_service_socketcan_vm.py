@@ -1,10 +1,13 @@
 """The whole onboard service on a real kernel CAN stack (vcan0 in a QEMU VM).
 
 Inside the VM, `packtherm run` reads vcan0 with `interface: socketcan` while can-utils
-`canplayer` replays a slice of the bundled candump log onto it, and a subscriber process
-in the VM (plain eclipse-zenoh) receives the service's payloads over Zenoh on loopback.
-The inputs the service saw each second must equal decoding the same log file on the
-host, the forecasts must follow their schema, and the bus must never have gone away.
+`canplayer` replays a slice of the bundled candump log onto it, buried in unrelated
+traffic to FILLER_FPS frames a second (tests/bus_load_vm.py: the short form of
+`bench/bench_bus_load.py --vcan-vm`), and a subscriber process in the VM (plain
+eclipse-zenoh) receives the service's payloads over Zenoh on loopback. The inputs the
+service saw each second must equal decoding the same log file on the host, the forecasts
+must follow their schema, every mapped frame must be seen and used and no other (the
+kernel's filters), and the bus must never have gone away.
 """
 
 from __future__ import annotations
@@ -18,10 +21,15 @@ from types import ModuleType
 
 import pytest
 import yaml
+from bus_load import mapped_ids
+from bus_load_vm import write_saturated_log
 from service_helpers import SUBSCRIBER, check_payload
+from test_service_runner import ListSink
 from vcan_vm import REPO_ROOT, vcan_vm
 
 from packtherm.drivers.csv_log import read_table
+from packtherm.service.onboard.config import load_config
+from packtherm.service.onboard.runner import Runner
 
 pytestmark = pytest.mark.vm
 
@@ -30,6 +38,7 @@ __all__ = ["vcan_vm"]
 BUNDLED_LOG = REPO_ROOT / "deploy" / "logs" / "bus-route-aggressive-25c.log.gz"
 CONFIG = REPO_ROOT / "deploy" / "config" / "default.yaml"
 SLICE_S = 20.0
+FILLER_FPS = 1000.0  # a busy bus, modest under software emulation (the bench: 4,000)
 VM_TIMEOUT_S = 420.0
 ENDPOINT = "tcp/127.0.0.1:7447"
 
@@ -66,7 +75,11 @@ def test_the_service_on_socketcan_publishes_what_the_file_decodes(
 ) -> None:
     w = tmp_path
     log = w / "drive.log"
-    n_frames = write_slice(log)
+    n_frames = write_slice(w / "slice.log")
+    config = load_config(vm_config(w), overrides={"state.dir": str(w / "state")})
+    ids = mapped_ids(Runner(config, ListSink(), save_state=False))  # as the guest's service
+    n_mapped, n_unrelated = write_saturated_log(log, w / "slice.log", ids, FILLER_FPS, SLICE_S)
+    assert n_mapped == n_frames and n_unrelated > 0.9 * FILLER_FPS * SLICE_S - n_frames
     host = subprocess.run(
         [sys.executable, "-m", "packtherm.service.cli", "decode", str(log),
          "--config", str(CONFIG), "--out", str(w / "file.csv")],
@@ -137,4 +150,6 @@ kill $sub
     assert len(differ) <= max(2, compared // 10), differ
     health = got["health"][-1]
     check_payload("health", health)
-    assert health["can"]["frames_seen"] == n_frames and health["can"]["bus_episodes"] == 0
+    # every mapped frame seen and used, none of the unrelated ones (the kernel's filters)
+    assert health["can"]["frames_seen"] == health["can"]["frames_used"] == n_frames
+    assert health["can"]["bus_episodes"] == 0
