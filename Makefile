@@ -9,7 +9,8 @@ EXTRAS := dev,reference,train,mf4,dashboard,kuksa
 FAST := not physics and not vm and not slow
 
 .PHONY: demo tour test test-fast test-latest typecheck lock bench vm-deps wheel-check \
-	training-data forecast-model clean reliability soak bus-load fuzz kills subscribers flaps
+	training-data forecast-model clean reliability soak bus-load bus-load-vm fuzz kills \
+	subscribers flaps
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -88,6 +89,11 @@ soak: $(VENV)/.installed-test
 # a saturated virtual bus, ~4,000 frames/s for 10 minutes
 bus-load: $(VENV)/.installed-test
 	$(PY) bench/bench_bus_load.py
+
+# the same on the real kernel SocketCAN path: vcan0 in the QEMU VM (tools/vcan-vm, as
+# root), 4,000 frames/s for 10 minutes
+bus-load-vm: $(VENV)/.installed-test
+	$(PY) bench/bench_bus_load.py --vcan-vm
 
 # fuzzed CAN logs and frames through the service for 10 minutes
 fuzz: $(VENV)/.installed-test

@@ -1,7 +1,7 @@
 """A saturated bus for ten minutes: a live service loses no mapped frame; its CPU share.
 
     python bench/bench_bus_load.py [--seconds 600] [--fps 4000] [--out bench/results/bus_load.json]
-    python bench/bench_bus_load.py --vcan-vm [--seconds 300] [--fps 4000]   # as root
+    python bench/bench_bus_load.py --vcan-vm [--seconds 600] [--fps 4000]   # as root
 
 The long form of tests/test_service_load.py's saturated bus (the same run, tests/bus_load.py
 `saturate`): a `Runner` on a python-can virtual bus, the bundled drive's frames at their
