@@ -1,6 +1,7 @@
 """A charge the timetable announces (`ChargePlan`): its steps in the horizon, the drive's
 charges as a timetable lists them, the heat the forecast gives it (checked against the
-TECM held at that current), and the live path: three CAN signals to the forecast payload.
+TECM held at that current), and the live path: three CAN signals to the forecast payload
+and to the advice, which looks ahead to the charge's end.
 """
 
 from __future__ import annotations
@@ -180,6 +181,10 @@ def test_a_charge_announced_on_can_reaches_the_forecast_and_its_payload(tmp_path
     assert all(heat_average(f) == heat_average(by_tick[f["tick"]]) for f in before)
     near = next(f for f in with_plan if f["charge_plan"]["start_in_s"] <= 60)
     assert heat_average(near)[-1] > heat_average(by_tick[near["tick"]])[-1] + 0.03
+    # the advice looks to the charge's end (390 s ahead at the first plan), the forecast 120 s
+    assert all(a["peak_in_s"] <= 120 for a in plain.of("precool"))
+    peak_in = {a["tick"]: a["peak_in_s"] for a in planned.of("precool")}
+    assert peak_in[first] > 300, peak_in[first]
     health = planned.of("health")[-1]
     assert health["charge_plans"]["ticks"] == len(with_plan) and health["stale_inputs"] == []
     assert plain.of("health")[-1]["charge_plans"]["ticks"] == 0

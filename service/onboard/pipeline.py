@@ -40,6 +40,8 @@ from packtherm.service.onboard.config import ServiceConfig
 from packtherm.service.onboard.sampler import CURRENT, Sample
 
 _INDEX = {name: k for k, name in enumerate(VEHICLE_INPUTS)}
+# how far ahead the advice looks while a charge is announced (its end, at most this far)
+PLAN_LOOKAHEAD_S = 900
 
 
 @dataclass(frozen=True)
@@ -216,6 +218,8 @@ class Pipeline:
                 except ForecastError:
                     self.counters.forecast_errors += 1
             main = forecasts.get(self.config.advice_scenario)
+            if main is not None and plan is not None:
+                main = self._looking_to_the_plans_end(main, est, style, plan)
             if main is not None:
                 advice = self.advisor.update(
                     main.temps_c,
@@ -225,6 +229,23 @@ class Pipeline:
                     cooling_w,
                 )
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
+
+    def _looking_to_the_plans_end(
+        self, main: Forecast, est: Estimate, style: Any, plan: ChargePlan
+    ) -> Forecast:
+        """The advised forecast, made again out to the announced charge's end when that lies
+        beyond the horizon (at most `PLAN_LOOKAHEAD_S`): the advice then sees a charge's
+        heat as early as it is announced, and can cool ahead of it with less power."""
+        end_s = min(math.ceil(plan.end_in_s), PLAN_LOOKAHEAD_S)
+        if end_s <= main.horizon_s or self.config.advice_scenario != "heat-average":
+            return main
+        try:
+            return self.forecaster.forecast(
+                self.history, est.temp_c, "heat-average", end_s, style=style, plan=plan,
+                plan_heat_gain=self._plan_heat_gain(est),
+            )  # fmt: skip
+        except ForecastError:
+            return main
 
     def _plan_heat_gain(self, est: Estimate) -> float:
         """What the estimator learned of this cell's heat against the cell file (its heat
