@@ -57,11 +57,18 @@ print(proc.returncode, usage.ru_maxrss, proc.stderr.strip().splitlines()[-1] if 
 """
 
 
-def tecm_step_us(n: int = 3000) -> float:
+def tecm_step_us(n: int = 3000, gap_s: float = 0.0) -> float:
+    """Median time of one `Tecm.step_pack` (us): the machine's yardstick.
+
+    `gap_s` > 0 sleeps that long before each step, as a paced replay's ticks do: the step
+    then runs cold (on this project's VM, 50 ms of idle make it ~13x slower), which is
+    the yardstick of a paced tick."""
     tecm = Tecm(load_cell_parameters(bundled(DEFAULT_CELL)), PackLayout(160, 20))
     state = tecm.rest_state(0.6, 25.0)
     times = []
     for k in range(n):
+        if gap_s:
+            time.sleep(gap_s)
         t0 = time.perf_counter()
         state = tecm.step_pack(state, 200.0 * np.sin(k / 7.0), 1.0, 298.15).state
         times.append(time.perf_counter() - t0)

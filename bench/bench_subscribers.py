@@ -9,8 +9,10 @@ the tick times kept (from the sample to the last put). The same replay with no s
 gives the baseline. Checked, and written with the figures: every subscriber received every
 forecast published (the late joiner from its history), none twice, none counted missed.
 Reported (measured, not a pass/fail of the run's checks): tick p50/p99 with and without
-the subscribers, their ratio, one `Tecm.step` measured in the same run (what the
-machine's load does not change), against the target p99 <= 2 ms.
+the subscribers, their ratio, against the target p99 <= 2 ms; the same replay unpaced
+(no idle between ticks); and one `Tecm.step` measured in the same run, hot and paced
+(after the same idle as each tick): a paced tick starts cold, and the paced step shows
+what that costs on this machine.
 """
 
 from __future__ import annotations
@@ -59,9 +61,11 @@ def main() -> int:
         alone = replay(work, log, args.speed, subscribers=0, late=None)
         run = replay(work, log, args.speed, subscribers=10, late=30)
         step_us = tecm_step_us()
+        unpaced = replay(work, log, 0.0, subscribers=0, late=None)
+        paced_step_us = tecm_step_us(n=200, gap_s=1.0 / args.speed if args.speed > 0 else 0.0)
     each = [{"received": len(t), "distinct": len(set(t)),
              "missing": len(set(run.published) - set(t))} for t in run.got]  # fmt: skip
-    with_subs, base = ticks_ms(run), ticks_ms(alone)
+    with_subs, base, hot = ticks_ms(run), ticks_ms(alone), ticks_ms(unpaced)
     fig = {
         "subscribers": len(run.got),
         "forecasts_published": len(run.published),
@@ -71,10 +75,13 @@ def main() -> int:
         "missed_counted": run.missed,
         "with_subscribers": with_subs,
         "no_subscriber": base,
+        "no_subscriber_unpaced": hot,
         "p99_ratio": with_subs["tick_p99_ms"] / base["tick_p99_ms"],
         "p50_ratio": with_subs["tick_p50_ms"] / base["tick_p50_ms"],
         "tecm_step_us": step_us,
         "p99_in_tecm_steps": with_subs["tick_p99_ms"] * 1e3 / step_us,
+        "tecm_step_paced_us": paced_step_us,
+        "p99_in_paced_tecm_steps": with_subs["tick_p99_ms"] * 1e3 / paced_step_us,
     }
     results = {
         "settings": {"log_s": args.log_s, "speed": args.speed, "late_joiner_at_tick": 30},
@@ -95,8 +102,12 @@ def main() -> int:
          f"target p99 <= {TARGET_P99_MS:g} ms: {'met' if results['meets_target'] else 'NOT met'}"),
         ("tick p50 / p99, none", f"{base['tick_p50_ms']:.3f} / {base['tick_p99_ms']:.3f} ms",
          f"ratio {fig['p50_ratio']:.2f} / {fig['p99_ratio']:.2f}"),
+        ("tick p50 / p99, none, unpaced", f"{hot['tick_p50_ms']:.3f} / {hot['tick_p99_ms']:.3f} ms",
+         f"paced / unpaced p99 {base['tick_p99_ms'] / hot['tick_p99_ms']:.2f}"),
         ("one Tecm.step", f"{step_us:.1f} us",
          f"p99 with subscribers = {fig['p99_in_tecm_steps']:.0f} steps"),
+        ("one Tecm.step, paced", f"{paced_step_us:.1f} us",
+         f"after {1e3 / args.speed:g} ms idle, as each tick: p99 = {fig['p99_in_paced_tecm_steps']:.1f} steps"),
     ]  # fmt: skip
     return report(results, rows, args.out)
 
