@@ -22,6 +22,7 @@ from packtherm.drivers.model_file import load_model
 from packtherm.models.cell.tecm import PackLayout, Tecm
 from packtherm.models.forecast import Forecaster, InputHistory
 from packtherm.models.forecast.charge_plan import ChargePlan, ChargePlanError, charge_windows
+from packtherm.models.forecast.precool import _seconds
 from packtherm.models.forecast.thermal import thermal_factors
 from packtherm.models.units import KELVIN
 from packtherm.service.onboard.config import load_config
@@ -158,7 +159,10 @@ def test_a_charge_announced_on_can_reaches_the_forecast_and_its_payload(tmp_path
         config.missing_inputs()
     )
     base, planned_log = _log_with_plan(tmp_path, dbc, current_a=-300.0)
+    cached = _seconds.cache_info().currsize
     _, planned = run_log(config, planned_log, save_state=False)
+    # the look-ahead counts down by the second, its length by the minute: bounded memory
+    assert _seconds.cache_info().currsize - cached <= 8
     _, plain = run_log(config, base, save_state=False)
     fc_p, fc_0 = planned.of("forecast"), plain.of("forecast")
     assert [f["tick"] for f in fc_p] == [f["tick"] for f in fc_0]

@@ -235,8 +235,10 @@ class Pipeline:
     ) -> Forecast:
         """The advised forecast, made again out to the announced charge's end when that lies
         beyond the horizon (at most `PLAN_LOOKAHEAD_S`): the advice then sees a charge's
-        heat as early as it is announced, and can cool ahead of it with less power."""
-        end_s = min(math.ceil(plan.end_in_s), PLAN_LOOKAHEAD_S)
+        heat as early as it is announced, and can cool ahead of it with less power. The
+        length is rounded up to whole minutes: the advisor keeps a few arrays per forecast
+        length, and a length counted down by the second would grow them without bound."""
+        end_s = min(60 * math.ceil(plan.end_in_s / 60.0), PLAN_LOOKAHEAD_S)
         if end_s <= main.horizon_s or self.config.advice_scenario != "heat-average":
             return main
         try:
