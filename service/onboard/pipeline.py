@@ -28,7 +28,7 @@ from packtherm.models.forecast.charge_plan import ChargePlan, ChargePlanError
 from packtherm.models.forecast.forecaster import HeatFactors
 from packtherm.models.forecast.precool import Advice, PrecoolAdvisor
 from packtherm.models.numbers import json_number
-from packtherm.models.style.tracker import StyleTracker
+from packtherm.models.style.tracker import StyleState, StyleTracker
 from packtherm.models.units import KELVIN, accel_from_speed_mps2
 from packtherm.models.vehicle_inputs import (
     COOLING_INPUT,
@@ -231,7 +231,7 @@ class Pipeline:
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 
     def _looking_to_the_plans_end(
-        self, main: Forecast, est: Estimate, style: Any, plan: ChargePlan
+        self, main: Forecast, est: Estimate, style: StyleState, plan: ChargePlan
     ) -> Forecast:
         """The advised forecast, made again out to the announced charge's end when that lies
         beyond the horizon (at most `PLAN_LOOKAHEAD_S`): the advice then sees a charge's
