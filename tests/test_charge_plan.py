@@ -25,7 +25,7 @@ from packtherm.models.forecast.charge_plan import ChargePlan, ChargePlanError, c
 from packtherm.models.forecast.precool import _seconds
 from packtherm.models.forecast.thermal import thermal_factors
 from packtherm.models.units import KELVIN
-from packtherm.service.onboard.config import load_config
+from packtherm.service.onboard.config import ConfigError, load_config
 
 PACK = PackLayout(160, 5)
 
@@ -202,3 +202,14 @@ def test_an_announced_charge_that_cannot_be_one_is_counted_and_left_out(tmp_path
     plans = sink.of("health")[-1]["charge_plans"]
     assert plans["ticks"] == 0 and plans["rejected"] >= LOG_S - PLAN_FROM_S - 5
     assert "current_a=250" in plans["last_error"]
+
+
+def test_a_config_that_maps_part_of_a_plan_is_refused_in_one_line(tmp_path):
+    _route_config(tmp_path)  # writes config.yaml, which maps all three
+    doc = yaml.safe_load((tmp_path / "config.yaml").read_text())
+    del doc["signals"]["charge_current_a"]
+    path = tmp_path / "partial.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=r"signals: maps charge_in_s, charge_duration_s but "
+                       r"not charge_current_a: a charge plan needs all three"):  # fmt: skip
+        load_config(path, env={})

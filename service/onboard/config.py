@@ -42,7 +42,7 @@ from packtherm.drivers.zenoh_session import MODES, ZenohSettings
 from packtherm.models.cell.tecm import PackLayout
 from packtherm.models.document import Fields, nearest
 from packtherm.models.forecast.precool import PrecoolSettings
-from packtherm.models.vehicle_inputs import OPTIONAL_INPUTS, VEHICLE_INPUTS
+from packtherm.models.vehicle_inputs import OPTIONAL_INPUTS, PLAN_INPUTS, VEHICLE_INPUTS
 from packtherm.service.environment import OTHER_ENV
 
 ENV_PREFIX = "PACKTHERM_"
@@ -193,6 +193,12 @@ def parse_config(doc: dict[str, Any], path: Path) -> ServiceConfig:
     missing = [n for n in REQUIRED_INPUTS if n not in can.signals]
     if missing:
         raise f.fail("signals", f"must map {', '.join(missing)} (the model's input)")
+    plan = [n for n in PLAN_INPUTS if n in can.signals]
+    if plan and len(plan) < len(PLAN_INPUTS):  # a part of a plan is never a plan
+        lacking = ", ".join(n for n in PLAN_INPUTS if n not in plan)
+        raise f.fail(
+            "signals", f"maps {', '.join(plan)} but not {lacking}: a charge plan needs all three"
+        )
     sections = {}
     for name, defaults in SECTIONS.items():
         if name in FILE_KEYS:
