@@ -95,6 +95,42 @@ def test_divergence_guard_chi_square_window():
     assert fired.index(True) <= 5
 
 
+def test_divergence_guard_says_when_the_voltage_alone_explains_it():
+    rng = np.random.default_rng(3)
+    g = DivergenceGuard(window_ticks=30, p=1e-6, divergence_ticks=3)
+    for _ in range(40):  # the voltage far out, temperature and SOC chi-square
+        v, rest = 9.0 * float(rng.chisquare(1)), float(rng.chisquare(2))
+        fired = g.add(v + rest, 3, v)
+    assert fired and g.voltage_explains()
+    g.clear()
+    for _ in range(40):  # the BMS SOC far out: the voltage does not explain it
+        v, soc = float(rng.chisquare(1)), 30.0
+        fired = g.add(v + soc, 2, v)
+    assert fired and not g.voltage_explains()
+    g.clear()
+    for _ in range(40):  # no voltage update at all (a stale voltage)
+        fired = g.add(30.0, 1)
+    assert fired and not g.voltage_explains()
+
+
+def test_a_voltage_model_error_widens_the_voltage_bias_and_keeps_the_state():
+    """A polarisation the cell file lacks, building to 30 mV per cell over 100 s (a long
+    charge's, on a slow-kinetics cell): the voltage alone leaves its band, so the filter
+    lets its voltage bias take the error instead of restarting, and the temperature, SOC
+    and resistance factor stay where they were."""
+    tecm, t, current, traj = truth_run(700)
+    volt = traj.voltage_v * PACK.series
+    extra_v = np.clip((t - 300.0) / 100.0, 0.0, 1.0) * 0.03 * (t < 500.0)
+    reading = np.round(traj.temp_k - KELVIN)
+    est = Estimator(tecm, EstimatorConfig())
+    out = run(est, t, current, volt - extra_v * PACK.series, reading, 100 * traj.soc,
+              np.full(len(t), 25.0))  # fmt: skip
+    assert est.counters["voltage_widenings"] >= 1
+    assert est.counters["resets"] == 0
+    assert max(abs(e.r_scale - 1.0) for e in out[250:]) < 0.05
+    assert max(abs(e.temp_c - (tk - KELVIN)) for e, tk in zip(out, traj.temp_k, strict=True)) < 0.05
+
+
 def test_config_errors_name_the_field():
     with pytest.raises(EstimatorConfigError, match=r"^sensor_step_k must be >= 0"):
         EstimatorConfig(sensor_step_k=-1.0)

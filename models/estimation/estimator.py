@@ -42,7 +42,7 @@ from .updates import update_bms, update_voltage, voltage_frozen
 COUNTERS = (
     "ticks", "predicted", "skipped_ticks", "resets", "spd_repairs", "edge_updates",
     "band_updates", "implausible", "numeric_restarts", "flickers", "band_turned_soft",
-    "model_widenings", *(f"{k}_missing" for k in ESTIMATOR_INPUTS),
+    "model_widenings", "voltage_widenings", *(f"{k}_missing" for k in ESTIMATOR_INPUTS),
 )  # fmt: skip
 # variance floors, only to catch a degenerate P: an RC branch whose R vanishes (R2 at some
 # SOC levels) has a truly tiny variance, which is no reason for a repair
@@ -172,7 +172,7 @@ class Estimator:
         )  # fmt: skip
         moved_k = pred.x[self.at.sensed_temp_k] - self.x[self.at.sensed_temp_k]
         self.x, self.P = x, p = pred.x, pred.P
-        nis, dof = 0.0, 0
+        nis, dof, voltage_nu, voltage_nis = 0.0, 0, NAN, None
         if cfg.use_voltage and current_ok and cell_v == cell_v:
             bms_fresh = cfg.use_soc_bms and self.ages_s["soc_bms_pct"] <= cfg.bms_soc_fresh_s
             frozen = self._frozen_bms_fresh if bms_fresh else self._frozen_bms_stale
@@ -180,7 +180,8 @@ class Estimator:
                 x, p, pred.sigma_points, sp.wm, sp.wc, pred.voltage_v, cell_v,
                 cfg.voltage_noise_v, frozen,
             )  # fmt: skip
-            innov["voltage_v"] = nu
+            innov["voltage_v"] = voltage_nu = nu
+            voltage_nis = nis_v
             nis, dof = nis + nis_v, dof + 1
         if cfg.use_temp_sensor and reading == reading:
             nu, nis_t = self._temperature.update(x, p, reading, moved_k)
@@ -191,10 +192,14 @@ class Estimator:
             innov["soc"] = nu
             nis, dof = nis + nis_b, dof + 1
         self._constrain()
-        if self._guard.add(nis, dof):
-            self.counters["resets"] += 1
+        if self._guard.add(nis, dof, voltage_nis):
+            voltage_only = self.at.voltage_bias_v is not None and self._guard.voltage_explains()
             self._guard.clear()
-            self._try_initialise(i1 if current_ok else NAN, cell_v, reading, bms, keep=True)
+            if voltage_only and voltage_nu == voltage_nu:
+                self._widen_voltage_bias(voltage_nu)
+            else:
+                self.counters["resets"] += 1
+                self._try_initialise(i1 if current_ok else NAN, cell_v, reading, bms, keep=True)
         if not math.isfinite(float(self.x.sum()) + float(self.P.sum())):
             raise FloatingPointError("non-finite state")
         return self._end_tick(i1, reading, innov, nis)
@@ -215,6 +220,18 @@ class Estimator:
             self.counters["spd_repairs"] += 1
             ensure_spd(self.P, self._floor)
             return self._sigma_points.draw(self.x, self.P)  # a second failure: step() restarts
+
+    def _widen_voltage_bias(self, innovation_v: float) -> None:
+        """The voltage alone has left its band (`DivergenceGuard.voltage_explains`): the
+        cell file's voltage model is off, not the state. The voltage bias's variance grows
+        by this tick's innovation squared, so the bias takes up the model's error from the
+        next update on, instead of the resistance factor (and, through a restart, the
+        temperature: on a 3C charge of a slow-kinetics cell the restart had moved the
+        estimate by 80 mK and the resistance factor by 18 %)."""
+        i = self.at.voltage_bias_v
+        assert i is not None
+        self.P[i, i] += innovation_v * innovation_v
+        self.counters["voltage_widenings"] += 1
 
     def _constrain(self) -> None:
         """SOC in [0, 1], factors in their band, P symmetric (repaired if it must be)."""

@@ -7,6 +7,12 @@ chi-square with the summed degrees of freedom; a window above the 1 - p quantile
 measurements (a wrong start it is too sure of, a sensor swapped, a model far off), and
 the estimator re-initialises from them. The quantiles are computed once for every
 possible number of degrees of freedom, so a tick costs a few additions.
+
+The voltage's own NIS is kept beside the sum: `voltage_explains` says whether the window
+would be inside its band without it. Then only the voltage model is off (a polarisation
+the two RC branches do not have, building up over a long high-current charge) while the
+temperature and SOC still agree with their readings, and a restart would throw away a
+state that is right (the estimator widens its voltage bias instead).
 """
 
 from __future__ import annotations
@@ -26,25 +32,45 @@ class DivergenceGuard:
         self._limit = [float(chi2.isf(p, d)) if d else float("inf") for d in dofs]
         self._nis: deque[float] = deque(maxlen=window_ticks)
         self._dof: deque[int] = deque(maxlen=window_ticks)
+        self._voltage_nis: deque[float] = deque(maxlen=window_ticks)  # 0 where none was used
         self.nis_sum = 0.0
         self.dof_sum = 0
+        self.voltage_nis_sum = 0.0
+        self.voltage_dof_sum = 0
         self.outside_run = 0
 
-    def add(self, nis: float, dof: int) -> bool:
-        """Record one tick; True when the filter has diverged (the caller resets)."""
+    def add(self, nis: float, dof: int, voltage_nis: float | None = None) -> bool:
+        """Record one tick (`voltage_nis`: the voltage's share of `nis`, None if the tick
+        had no voltage update); True when the filter has diverged (the caller acts)."""
         if len(self._nis) == self.window_ticks:
             self.nis_sum -= self._nis[0]
             self.dof_sum -= self._dof[0]
+            old_v = self._voltage_nis[0]
+            if old_v == old_v:
+                self.voltage_nis_sum -= old_v
+                self.voltage_dof_sum -= 1
         self._nis.append(nis)
         self._dof.append(dof)
         self.nis_sum += nis
         self.dof_sum += dof
+        if voltage_nis is None:
+            self._voltage_nis.append(float("nan"))
+        else:
+            self._voltage_nis.append(voltage_nis)
+            self.voltage_nis_sum += voltage_nis
+            self.voltage_dof_sum += 1
         full = len(self._nis) == self.window_ticks
         if full and self.nis_sum > self._limit[self.dof_sum]:
             self.outside_run += 1
         else:
             self.outside_run = 0
         return self.outside_run >= self.divergence_ticks
+
+    def voltage_explains(self) -> bool:
+        """The window is outside its band, and would be inside without the voltage's NIS."""
+        rest_dof = self.dof_sum - self.voltage_dof_sum
+        rest = self.nis_sum - self.voltage_nis_sum
+        return self.voltage_dof_sum > 0 and rest <= self._limit[rest_dof]
 
     def limit(self) -> float:
         """The current window's threshold (infinite while it holds no measurement)."""
@@ -53,15 +79,23 @@ class DivergenceGuard:
     def clear(self) -> None:
         self._nis.clear()
         self._dof.clear()
+        self._voltage_nis.clear()
         self.nis_sum = 0.0
         self.dof_sum = 0
+        self.voltage_nis_sum = 0.0
+        self.voltage_dof_sum = 0
         self.outside_run = 0
 
     def to_dict(self) -> dict:
-        return {"nis": list(self._nis), "dof": list(self._dof), "outside_run": self.outside_run}
+        voltage = [None if v != v else v for v in self._voltage_nis]
+        return {"nis": list(self._nis), "dof": list(self._dof), "voltage_nis": voltage,
+                "outside_run": self.outside_run}  # fmt: skip
 
     def load(self, d: dict) -> None:
+        """Resume from `to_dict` (a state saved before the voltage's share was kept: none)."""
         self.clear()
-        for nis, dof in zip(d.get("nis", []), d.get("dof", []), strict=True):
-            self.add(float(nis), int(dof))
+        nis, dof = d.get("nis", []), d.get("dof", [])
+        voltage = d.get("voltage_nis") or [None] * len(nis)
+        for n, k, v in zip(nis, dof, voltage, strict=True):
+            self.add(float(n), int(k), None if v is None else float(v))
         self.outside_run = int(d.get("outside_run", 0))
