@@ -194,9 +194,12 @@ class Estimator:
         self._constrain()
         if self._guard.add(nis, dof, voltage_nis):
             voltage_only = self.at.voltage_bias_v is not None and self._guard.voltage_explains()
+            mean_nis = self._guard.voltage_nis_mean()
             self._guard.clear()
-            if voltage_only and voltage_nu == voltage_nu:
-                self._widen_voltage_bias(voltage_nu)
+            if voltage_only:
+                typical = mean_nis * cfg.voltage_noise_v**2  # ~ the window's mean nu^2 (S ~ noise)
+                last = voltage_nu * voltage_nu if voltage_nu == voltage_nu else 0.0
+                self._widen_voltage_bias(max(last, typical))
             else:
                 self.counters["resets"] += 1
                 self._try_initialise(i1 if current_ok else NAN, cell_v, reading, bms, keep=True)
@@ -221,16 +224,17 @@ class Estimator:
             ensure_spd(self.P, self._floor)
             return self._sigma_points.draw(self.x, self.P)  # a second failure: step() restarts
 
-    def _widen_voltage_bias(self, innovation_v: float) -> None:
+    def _widen_voltage_bias(self, innovation2_v2: float) -> None:
         """The voltage alone has left its band (`DivergenceGuard.voltage_explains`): the
         cell file's voltage model is off, not the state. The voltage bias's variance grows
-        by this tick's innovation squared, so the bias takes up the model's error from the
-        next update on, instead of the resistance factor (and, through a restart, the
-        temperature: on a 3C charge of a slow-kinetics cell the restart had moved the
-        estimate by 80 mK and the resistance factor by 18 %)."""
+        by the innovation squared (this tick's, or the window's typical one if larger), so
+        the bias takes up the model's error from the next update on, instead of the
+        resistance factor (and, through a restart, the temperature: on a 3C charge of a
+        slow-kinetics cell the restart had moved the estimate by 80 mK and the resistance
+        factor by 18 %)."""
         i = self.at.voltage_bias_v
         assert i is not None
-        self.P[i, i] += innovation_v * innovation_v
+        self.P[i, i] += innovation2_v2
         self.counters["voltage_widenings"] += 1
 
     def _constrain(self) -> None:

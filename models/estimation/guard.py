@@ -72,6 +72,10 @@ class DivergenceGuard:
         rest = self.nis_sum - self.voltage_nis_sum
         return self.voltage_dof_sum > 0 and rest <= self._limit[rest_dof]
 
+    def voltage_nis_mean(self) -> float:
+        """Mean NIS of the window's voltage updates (0 if it has none)."""
+        return self.voltage_nis_sum / self.voltage_dof_sum if self.voltage_dof_sum else 0.0
+
     def limit(self) -> float:
         """The current window's threshold (infinite while it holds no measurement)."""
         return self._limit[self.dof_sum]
