@@ -106,6 +106,7 @@ DEPOT_SUBSCRIBER = r"""
 import json, sys, threading, time, zenoh
 from zenoh.ext import HistoryConfig, RecoveryConfig, declare_advanced_subscriber
 config, key, history = sys.argv[1], sys.argv[2], sys.argv[3] == "history"
+on_go = len(sys.argv) > 4 and sys.argv[4] == "on-go"
 lock = threading.Lock()
 t0 = time.monotonic()
 def emit(record):
@@ -125,6 +126,9 @@ for attempt in range(100):  # a client fails at once while its router is not up 
     except zenoh.ZError:
         time.sleep(0.2)
 with session:
+    if on_go:  # the session is open: subscribe when told (a late joiner at a chosen tick)
+        emit({"session": round(time.monotonic() - t0, 3)})
+        sys.stdin.readline()
     sub = declare_advanced_subscriber(session, key, on_sample,
         history=HistoryConfig(detect_late_publishers=True, max_samples=60) if history else None,
         recovery=RecoveryConfig(heartbeat=True), subscriber_detection=True)
@@ -134,13 +138,18 @@ with session:
 """
 
 
-def start_depot_subscriber(config: Path, key: str, history: bool = True) -> subprocess.Popen:
+def start_depot_subscriber(
+    config: Path, key: str, history: bool = True, on_go: bool = False
+) -> subprocess.Popen:
     """A depot client (plain eclipse-zenoh, the zenoh JSON5 `config`) subscribing to `key`
     with miss detection and (unless not `history`) the publishers' cached history; JSON
     lines on stdout ({"ready"}, {"t", "key", "vehicle_id", "ts", "temp_c", "soc_pct",
-    "tick"}, {"missed"}); runs until terminated."""
+    "tick"}, {"missed"}); runs until terminated. `on_go`: it opens its session, says
+    {"session"} and subscribes only when a line comes on its stdin, so that a late joiner
+    joins when the test says, not a process start later (seconds, on a loaded machine)."""
     mode = "history" if history else "live"
-    return subprocess.Popen([sys.executable, "-c", DEPOT_SUBSCRIBER, str(config), key, mode],
+    args = [sys.executable, "-c", DEPOT_SUBSCRIBER, str(config), key, mode]
+    return subprocess.Popen([*args, "on-go"] if on_go else args, stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
 
 

@@ -103,15 +103,20 @@ def test_the_shipped_examples_authenticate_and_confine_each_vehicle(tmp_path):
         stderr=subprocess.PIPE, text=True,
     )  # fmt: skip
     watcher = start_depot_subscriber(depot_conf, "vehicle/bus-001/bms/thermal/forecast", False)
-    sub = None
+    # the late joiner's session opens now; it subscribes at tick 30, while tick 1 is still
+    # in the vehicle's cache of 60 (3 s at 20x: less than a process start on a loaded machine)
+    sub = start_depot_subscriber(depot_conf, "vehicle/*/bms/thermal/forecast", on_go=True)
     try:
+        got = Lines(sub.stdout)
+        got.wait_for('"session"', 60.0)
         seen = Lines(watcher.stdout)
         while json.loads(seen.lines[seen.wait_for('"tick"', 60.0, len(seen.lines))])["tick"] < 30:
             pass  # the vehicle published 30 forecasts: now a depot client joins
         joined_at = json.loads(seen.lines[-1])["tick"]
+        assert sub.stdin is not None
+        sub.stdin.write("go\n")
+        sub.stdin.flush()
         watcher.kill()
-        sub = start_depot_subscriber(depot_conf, "vehicle/*/bms/thermal/forecast")
-        got = Lines(sub.stdout)
         got.wait_for('"tick": 1}', 30.0)  # the history has come (tick 1 is in the cache)
         depot.kill()  # the router goes away for 4 s (80 ticks at 20x; the cache holds 60)
         depot.wait()
