@@ -28,7 +28,9 @@ stays within a margin of every reading's band, the margin being the case-a open 
 own largest error on that drive), 3x better than its open loop where that is 0.3 K or
 worse, the learned resistance factor (c over a) within 2 % of 1/1.3 from 10 minutes on.
 Cost: the median per-tick predict + update over the case-a ticks, <= 25x one `Tecm.step`
-of the same cell timed in the same run.
+of the same cell timed in the same run (3,000 steps after each drive, the median over
+drives: a yardstick timed once at the end had swung the ratio from 19x to 27x between
+runs of the same code).
 
 Writes bench/results/estimator.json (and .md beside it: the tables docs/estimator.md
 shows) and prints them.
@@ -280,9 +282,11 @@ def main() -> int:
     cells = {p: load_cell_parameters(args.data / c["cell"]) for p, c in manifest["physics"].items()}
     wrong = load_cell_parameters(BUNDLED)
     results: dict[str, Any] = {"splits": args.split, "drives": {}}
+    yardstick_us = []  # one Tecm.step, timed after each drive: the same conditions as its ticks
     for k, rec in enumerate(recs):
         t0 = time.perf_counter()
         r = run_drive(rec, args.data, base, cells, wrong, args.seed + k)
+        yardstick_us.append(tecm_step_cost_us(wrong, repeats=1))
         r["checks"] = check(r)
         results["drives"][rec["name"]] = r
         missed = [n for n, v in r["checks"].items() if not v]
@@ -290,7 +294,7 @@ def main() -> int:
               f"{', '.join(missed) or 'none'}", file=sys.stderr, flush=True)  # fmt: skip
     costs = [r["a"]["cost_per_tick_us"] for r in results["drives"].values()]
     med = statistics.median([c["median"] for c in costs])
-    step_us = tecm_step_cost_us(wrong)
+    step_us = statistics.median(yardstick_us)
     results["cost"] = {
         "estimator_median_us": med,
         "estimator_p90_us": statistics.median([c["p90"] for c in costs]),
@@ -299,7 +303,8 @@ def main() -> int:
         "ratio_to_tecm_step": med / step_us,
         "filterpy_ukf_loop_us": filterpy_loop_cost_us(wrong),
         "load_average": [round(x, 2) for x in os.getloadavg()],
-        "note": "median over drives of each drive's median per-tick wall time, same run",
+        "note": "median over drives of each drive's median per-tick wall time; the step: "
+        "median over drives of 3,000 steps timed after each drive",
     }
     results["pooled"] = pooled(results["drives"])
     cost_ok = results["cost"]["ratio_to_tecm_step"] <= TARGETS["cost_ratio_to_tecm_step"]
