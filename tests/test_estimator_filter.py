@@ -111,6 +111,10 @@ def test_divergence_guard_says_when_the_voltage_alone_explains_it():
     for _ in range(40):  # no voltage update at all (a stale voltage)
         fired = g.add(30.0, 1)
     assert fired and not g.voltage_explains()
+    g.clear()
+    for _ in range(40):  # the voltage the only measurement: nothing vouches for the rest
+        fired = g.add(30.0, 1, 30.0)
+    assert fired and not g.voltage_explains()
 
 
 def test_a_voltage_model_error_widens_the_voltage_bias_and_keeps_the_state():
@@ -129,6 +133,21 @@ def test_a_voltage_model_error_widens_the_voltage_bias_and_keeps_the_state():
     assert est.counters["resets"] == 0
     assert max(abs(e.r_scale - 1.0) for e in out[250:]) < 0.05
     assert max(abs(e.temp_c - (tk - KELVIN)) for e, tk in zip(out, traj.temp_k, strict=True)) < 0.05
+
+
+def test_with_the_bms_soc_stale_a_voltage_divergence_still_restarts():
+    """The BMS SOC has gone stale, so nothing vouches for the SOC: a wrong SOC the filter is
+    sure of shows in the voltage alone, and the restart (not a widened voltage bias) is
+    what puts it right."""
+    tecm, _t, current, traj = truth_run(500)
+    est = Estimator(tecm, EstimatorConfig())
+    volt = traj.voltage_v * 160
+    for k in range(500):
+        if k == 260:  # the BMS silent since tick 200, stale since 230
+            est.set_soc(est.estimate.soc + 0.3, 0.005)
+        bms = 100 * traj.soc[k] if k < 200 else NAN
+        est.step(1.0, current[k], NAN, volt[k], 25.0, bms, 25.0)
+    assert est.counters["resets"] >= 1 and est.counters["voltage_widenings"] == 0
 
 
 def test_config_errors_name_the_field():

@@ -193,7 +193,12 @@ class Estimator:
             nis, dof = nis + nis_b, dof + 1
         self._constrain()
         if self._guard.add(nis, dof, voltage_nis):
-            voltage_only = self.at.voltage_bias_v is not None and self._guard.voltage_explains()
+            # the voltage alone, while a fresh BMS SOC vouches for the SOC (without one, a
+            # wrong SOC shows in the voltage only, and the restart is what puts it right)
+            bms_fresh = cfg.use_soc_bms and self.ages_s["soc_bms_pct"] <= cfg.bms_soc_fresh_s
+            voltage_only = (
+                self.at.voltage_bias_v is not None and bms_fresh and self._guard.voltage_explains()
+            )
             mean_nis = self._guard.voltage_nis_mean()
             self._guard.clear()
             if voltage_only:

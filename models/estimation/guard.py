@@ -32,7 +32,7 @@ class DivergenceGuard:
         self._limit = [float(chi2.isf(p, d)) if d else float("inf") for d in dofs]
         self._nis: deque[float] = deque(maxlen=window_ticks)
         self._dof: deque[int] = deque(maxlen=window_ticks)
-        self._voltage_nis: deque[float] = deque(maxlen=window_ticks)  # 0 where none was used
+        self._voltage_nis: deque[float] = deque(maxlen=window_ticks)  # NaN: no voltage update
         self.nis_sum = 0.0
         self.dof_sum = 0
         self.voltage_nis_sum = 0.0
@@ -67,10 +67,11 @@ class DivergenceGuard:
         return self.outside_run >= self.divergence_ticks
 
     def voltage_explains(self) -> bool:
-        """The window is outside its band, and would be inside without the voltage's NIS."""
+        """The window is outside its band, and would be inside without the voltage's NIS,
+        which the other measurements' own updates in it say (none: nobody can say)."""
         rest_dof = self.dof_sum - self.voltage_dof_sum
         rest = self.nis_sum - self.voltage_nis_sum
-        return self.voltage_dof_sum > 0 and rest <= self._limit[rest_dof]
+        return self.voltage_dof_sum > 0 and rest_dof > 0 and rest <= self._limit[rest_dof]
 
     def voltage_nis_mean(self) -> float:
         """Mean NIS of the window's voltage updates (0 if it has none)."""
