@@ -173,8 +173,8 @@ class Estimator:
         moved_k = pred.x[self.at.sensed_temp_k] - self.x[self.at.sensed_temp_k]
         self.x, self.P = x, p = pred.x, pred.P
         nis, dof, voltage_nu, voltage_nis = 0.0, 0, NAN, None
+        bms_fresh = cfg.use_soc_bms and self.ages_s["soc_bms_pct"] <= cfg.bms_soc_fresh_s
         if cfg.use_voltage and current_ok and cell_v == cell_v:
-            bms_fresh = cfg.use_soc_bms and self.ages_s["soc_bms_pct"] <= cfg.bms_soc_fresh_s
             frozen = self._frozen_bms_fresh if bms_fresh else self._frozen_bms_stale
             nu, nis_v = update_voltage(
                 x, p, pred.sigma_points, sp.wm, sp.wc, pred.voltage_v, cell_v,
@@ -195,7 +195,6 @@ class Estimator:
         if self._guard.add(nis, dof, voltage_nis):
             # the voltage alone, while a fresh BMS SOC vouches for the SOC (without one, a
             # wrong SOC shows in the voltage only, and the restart is what puts it right)
-            bms_fresh = cfg.use_soc_bms and self.ages_s["soc_bms_pct"] <= cfg.bms_soc_fresh_s
             voltage_only = (
                 self.at.voltage_bias_v is not None and bms_fresh and self._guard.voltage_explains()
             )
