@@ -208,18 +208,18 @@ class Pipeline:
         if forecast and est.initialised:
             style = self.tracker.snapshot()
             state = self._tecm_state(x.current_a) if self.forecaster.needs_tecm_state else None
+            gain = 1.0 if plan is None else self._plan_heat_gain(est)  # (unused without one)
             for scenario in self.config.scenarios:
                 try:
                     forecasts[scenario] = self.forecaster.forecast(
                         self.history, est.temp_c, scenario, self.config.horizon_s,
-                        style=style, tecm_state=state, plan=plan,
-                        plan_heat_gain=self._plan_heat_gain(est),
+                        style=style, tecm_state=state, plan=plan, plan_heat_gain=gain,
                     )  # fmt: skip
                 except ForecastError:
                     self.counters.forecast_errors += 1
             main = forecasts.get(self.config.advice_scenario)
             if main is not None and plan is not None:
-                main = self._looking_to_the_plans_end(main, est, style, plan)
+                main = self._looking_to_the_plans_end(main, est, style, plan, gain)
             if main is not None:
                 advice = self.advisor.update(
                     main.temps_c,
@@ -231,7 +231,7 @@ class Pipeline:
         return TickResult(self._tick, x, est, forecasts, advice, time.perf_counter() - t0)
 
     def _looking_to_the_plans_end(
-        self, main: Forecast, est: Estimate, style: StyleState, plan: ChargePlan
+        self, main: Forecast, est: Estimate, style: StyleState, plan: ChargePlan, gain: float
     ) -> Forecast:
         """The advised forecast, made again out to the announced charge's end when that lies
         beyond the horizon (at most `PLAN_LOOKAHEAD_S`): the advice then sees a charge's
@@ -244,7 +244,7 @@ class Pipeline:
         try:
             return self.forecaster.forecast(
                 self.history, est.temp_c, "heat-average", end_s, style=style, plan=plan,
-                plan_heat_gain=self._plan_heat_gain(est),
+                plan_heat_gain=gain,
             )  # fmt: skip
         except ForecastError:
             return main
